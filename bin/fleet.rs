@@ -1,0 +1,52 @@
+//! `fleet`: plan, validate and benchmark multi-robot paths (and run fleets, see `fleet up`).
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use fleet::cli::{self, CliError};
+
+#[derive(Parser)]
+#[command(
+    name = "fleet",
+    version,
+    about = "Collision-free paths for many mobile robots"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Plan a scenario (.toml) or a MovingAI instance and write the solution.
+    Plan(cli::plan::PlanArgs),
+    /// Check a solution with the independent checker.
+    Validate(cli::validate::ValidateArgs),
+    /// Run the planner benchmark suite and print the README table.
+    Bench(cli::bench::BenchArgs),
+}
+
+fn run(cli: Cli) -> Result<u8, CliError> {
+    match cli.command {
+        Command::Plan(args) => cli::plan::run(&args),
+        Command::Validate(args) => cli::validate::run(&args),
+        Command::Bench(args) => cli::bench::run(&args),
+    }
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Cli::parse()) {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            eprintln!("fleet: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}

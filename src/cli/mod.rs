@@ -1,0 +1,65 @@
+//! The `fleet` subcommands. Each takes its parsed arguments and returns the exit code, or a
+//! [`CliError`] whose one-line message the binary prints. Exit codes (DESIGN.md):
+//! 0 success, 1 a failure (an invalid solution, a collision, a crashed run), 2 bad input,
+//! 3 some goal unreachable.
+
+pub mod bench;
+mod instance;
+pub mod plan;
+pub mod validate;
+
+use std::path::PathBuf;
+
+pub use instance::{load_instance, LoadedInstance};
+
+use crate::map::MapError;
+
+pub const EXIT_OK: u8 = 0;
+pub const EXIT_FAILURE: u8 = 1;
+pub const EXIT_BAD_INPUT: u8 = 2;
+pub const EXIT_UNSOLVED: u8 = 3;
+
+/// Why a command could not do its job.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    #[error(transparent)]
+    Input(#[from] MapError),
+    #[error("{0}")]
+    Usage(String),
+    #[error("{path}: {message}")]
+    BadFile { path: String, message: String },
+    #[error("{path}: cannot write the file: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{0}")]
+    Failed(String),
+}
+
+impl CliError {
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            CliError::Input(_) | CliError::Usage(_) | CliError::BadFile { .. } => EXIT_BAD_INPUT,
+            CliError::Write { .. } | CliError::Failed(_) => EXIT_FAILURE,
+        }
+    }
+}
+
+/// Writes `text` to `path`, or to standard output for `-`.
+pub(crate) fn write_output(path: &std::path::Path, text: &str) -> Result<(), CliError> {
+    if path.as_os_str() == "-" {
+        use std::io::Write;
+        let mut out = std::io::stdout().lock();
+        return out
+            .write_all(text.as_bytes())
+            .map_err(|source| CliError::Write {
+                path: path.to_path_buf(),
+                source,
+            });
+    }
+    std::fs::write(path, text).map_err(|source| CliError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
+}

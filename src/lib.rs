@@ -1,0 +1,21 @@
+//! fleet plans and runs collision-free paths for many mobile robots on a grid.
+//!
+//! Robots are planned in priority order, each around the space-time paths ("reservations") of
+//! the robots above it. The planner is this library and the `fleet plan` command; the
+//! decentralized runtime runs one OS process per robot over iceoryx2 shared memory.
+//!
+//! # Layout
+//!
+//! - [`map`]: grids, MovingAI `.map`/`.scen` files, fleet's TOML scenarios, BFS distances.
+//! - [`plan`]: reservation table, SIPP, space-time A*, prioritized planning, the checker.
+//! - [`solution`]: the solution file (JSON contract and Kei18's result.txt).
+//! - [`trace`]: the run trace the simulator records and figures and replays read.
+//! - [`cli`]: the `fleet` subcommands, each a function from parsed arguments to an exit code.
+//!
+//! Layers only import downward: `cli` → `solution` → `plan` → `map`.
+
+pub mod cli;
+pub mod map;
+pub mod plan;
+pub mod solution;
+pub mod trace;

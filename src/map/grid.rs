@@ -1,0 +1,164 @@
+//! The occupancy grid every other layer works on.
+
+use serde::{Deserialize, Serialize};
+
+/// A grid coordinate: `x` is the column, `y` the row, (0, 0) is the top-left corner, as in
+/// MovingAI files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Cell {
+    pub x: u32,
+    pub y: u32,
+}
+
+impl Cell {
+    pub const fn new(x: u32, y: u32) -> Self {
+        Self { x, y }
+    }
+
+    /// Manhattan distance between two cells.
+    pub fn manhattan(self, other: Cell) -> u32 {
+        self.x.abs_diff(other.x) + self.y.abs_diff(other.y)
+    }
+}
+
+impl std::fmt::Display for Cell {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "({}, {})", self.x, self.y)
+    }
+}
+
+/// A dense index into a [`Grid`]: `y * width + x`. The planners work on indices because they
+/// are one machine word and index flat arrays directly.
+pub type CellIndex = u32;
+
+/// A rectangular 4-connected grid of free and blocked cells.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Grid {
+    width: u32,
+    height: u32,
+    free: Vec<bool>,
+}
+
+impl Grid {
+    /// Builds a grid from row-major passability flags. The caller guarantees
+    /// `free.len() == width * height`.
+    pub fn from_free(width: u32, height: u32, free: Vec<bool>) -> Self {
+        assert_eq!(free.len(), (width as usize) * (height as usize));
+        Self {
+            width,
+            height,
+            free,
+        }
+    }
+
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// Number of cells, free or not.
+    pub fn len(&self) -> usize {
+        self.free.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.free.is_empty()
+    }
+
+    pub fn free_cell_count(&self) -> usize {
+        self.free.iter().filter(|f| **f).count()
+    }
+
+    pub fn contains(&self, cell: Cell) -> bool {
+        cell.x < self.width && cell.y < self.height
+    }
+
+    /// `false` for blocked cells and for cells off the map.
+    pub fn is_free(&self, cell: Cell) -> bool {
+        self.contains(cell) && self.free[self.index(cell) as usize]
+    }
+
+    pub fn is_free_index(&self, index: CellIndex) -> bool {
+        self.free[index as usize]
+    }
+
+    /// The caller guarantees `self.contains(cell)`.
+    pub fn index(&self, cell: Cell) -> CellIndex {
+        cell.y * self.width + cell.x
+    }
+
+    pub fn cell(&self, index: CellIndex) -> Cell {
+        Cell::new(index % self.width, index / self.width)
+    }
+
+    /// The free 4-neighbours of a cell, in the fixed order up, down, left, right (the study's
+    /// action order), so that every search that uses it is deterministic.
+    pub fn neighbours(&self, index: CellIndex) -> impl Iterator<Item = CellIndex> + '_ {
+        let x = index % self.width;
+        let y = index / self.width;
+        let w = self.width;
+        let candidates = [
+            (y > 0).then(|| index - w),
+            (y + 1 < self.height).then(|| index + w),
+            (x > 0).then(|| index - 1),
+            (x + 1 < self.width).then(|| index + 1),
+        ];
+        candidates
+            .into_iter()
+            .flatten()
+            .filter(move |n| self.free[*n as usize])
+    }
+
+    /// The map as text rows, `.` for free and `@` for blocked, as MovingAI writes them.
+    pub fn to_rows(&self) -> Vec<String> {
+        (0..self.height)
+            .map(|y| {
+                (0..self.width)
+                    .map(|x| {
+                        if self.is_free(Cell::new(x, y)) {
+                            '.'
+                        } else {
+                            '@'
+                        }
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn neighbours_skip_walls_and_edges_in_action_order() {
+        // .@.
+        // ...
+        let grid = Grid::from_free(3, 2, vec![true, false, true, true, true, true]);
+        let centre_bottom = grid.index(Cell::new(1, 1));
+        let n: Vec<_> = grid
+            .neighbours(centre_bottom)
+            .map(|i| grid.cell(i))
+            .collect();
+        assert_eq!(n, vec![Cell::new(0, 1), Cell::new(2, 1)]);
+        let corner = grid.index(Cell::new(0, 0));
+        let n: Vec<_> = grid.neighbours(corner).map(|i| grid.cell(i)).collect();
+        assert_eq!(n, vec![Cell::new(0, 1)]);
+    }
+
+    #[test]
+    fn index_round_trips() {
+        let grid = Grid::from_free(5, 4, vec![true; 20]);
+        for y in 0..4 {
+            for x in 0..5 {
+                let c = Cell::new(x, y);
+                assert_eq!(grid.cell(grid.index(c)), c);
+            }
+        }
+        assert!(!grid.is_free(Cell::new(5, 0)));
+    }
+}

@@ -1,0 +1,323 @@
+//! Prioritized planning: robots are planned one after another in priority order, each around
+//! the reservations of all robots before it (Erdmann & Lozano-Pérez 1987; the original study's
+//! scheme).
+//!
+//! A robot that finds no path stays on its start cell for ever, as an obstacle. Robots planned
+//! *after* it see it at once; robots planned *before* it may have planned through that cell,
+//! which in a real fleet is a collision. So when that happens the order is planned again with
+//! every such stuck robot reserved as a static obstacle from the start, until no stuck robot
+//! is crossed (each round adds at least one robot to the static set, so this ends). Every
+//! returned solution is therefore collision-free including its unsolved robots, which is what
+//! the checker verifies.
+
+use crate::map::{CellIndex, DistanceCache, Grid, Task};
+
+use super::rng::SplitMix64;
+use super::{search, PlanSettings, ReservationTable, SearchProblem, Separation};
+
+/// A planning problem: the map, the robots' tasks, and what else moves or stands in the way.
+#[derive(Debug, Clone, Copy)]
+pub struct Instance<'a> {
+    pub grid: &'a Grid,
+    pub tasks: &'a [Task],
+    /// Scripted moving obstacles, one cell per step; each stays on its last cell for ever.
+    /// They come before every robot in priority.
+    pub obstacles: &'a [Vec<CellIndex>],
+    /// Cells blocked at every step besides walls, such as the bodies of dead robots.
+    pub frozen: &'a [CellIndex],
+}
+
+impl<'a> Instance<'a> {
+    pub fn new(grid: &'a Grid, tasks: &'a [Task]) -> Self {
+        Self {
+            grid,
+            tasks,
+            obstacles: &[],
+            frozen: &[],
+        }
+    }
+}
+
+/// The result of planning one priority order.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct OrderOutcome {
+    /// Per robot (task order): its path, or `None` when it stays on its start.
+    pub paths: Vec<Option<Vec<CellIndex>>>,
+    pub expansions: u64,
+    /// How many times the order was planned (1 when no stuck robot was crossed).
+    pub rounds: u32,
+}
+
+impl OrderOutcome {
+    pub fn solved_count(&self) -> usize {
+        self.paths.iter().filter(|p| p.is_some()).count()
+    }
+
+    /// Sum of the solved robots' arrival steps.
+    pub fn soc(&self) -> u64 {
+        self.paths
+            .iter()
+            .flatten()
+            .map(|p| (p.len() - 1) as u64)
+            .sum()
+    }
+}
+
+/// Plans the robots in `order` (indices into `instance.tasks`, highest priority first).
+pub fn plan_in_order(
+    instance: &Instance,
+    order: &[usize],
+    settings: &PlanSettings,
+    distances: &mut DistanceCache,
+) -> OrderOutcome {
+    let grid = instance.grid;
+    let n = instance.tasks.len();
+    let start = |a: usize| grid.index(instance.tasks[a].start);
+    let goal = |a: usize| grid.index(instance.tasks[a].goal);
+    let mut rank = vec![usize::MAX; n];
+    for (r, &a) in order.iter().enumerate() {
+        rank[a] = r;
+    }
+    let mut stuck = vec![false; n];
+    let mut expansions = 0;
+    let mut rounds = 0;
+    loop {
+        rounds += 1;
+        let mut table = ReservationTable::new(grid, settings.separation);
+        for o in instance.obstacles {
+            table.reserve_path(o);
+        }
+        for &f in instance.frozen {
+            table.reserve_static(f);
+        }
+        for a in (0..n).filter(|&a| stuck[a]) {
+            table.reserve_static(start(a));
+        }
+        let mut avoid = settings.rpp.then(|| {
+            let mut avoid = vec![false; grid.len()];
+            for &a in order.iter().filter(|&&a| !stuck[a]) {
+                avoid[start(a) as usize] = true;
+            }
+            avoid
+        });
+        let mut paths: Vec<Option<Vec<CellIndex>>> = vec![None; n];
+        let mut failed = Vec::new();
+        for &a in order.iter().filter(|&&a| !stuck[a]) {
+            if let Some(avoid) = avoid.as_mut() {
+                avoid[start(a) as usize] = false;
+            }
+            let distance = distances.get(grid, goal(a));
+            let mut problem = SearchProblem {
+                grid,
+                table: &table,
+                start: start(a),
+                goal: goal(a),
+                distance: &distance,
+                avoid: avoid.as_deref(),
+            };
+            let mut outcome = search(settings.planner, &problem);
+            if outcome.path.is_none() && problem.avoid.is_some() {
+                expansions += outcome.expansions;
+                problem.avoid = None;
+                outcome = search(settings.planner, &problem);
+            }
+            expansions += outcome.expansions;
+            match outcome.path {
+                Some(path) => {
+                    table.reserve_path(&path);
+                    paths[a] = Some(path);
+                }
+                None => {
+                    table.reserve_static(start(a));
+                    failed.push(a);
+                }
+            }
+        }
+        let crossed: Vec<usize> = failed
+            .into_iter()
+            .filter(|&f| {
+                let cell = grid.cell(start(f));
+                let earlier = order[..rank[f]].iter().filter_map(|&b| paths[b].as_deref());
+                let obstacles = instance.obstacles.iter().map(Vec::as_slice);
+                earlier
+                    .chain(obstacles)
+                    .any(|p| touches(grid, p, cell, settings.separation))
+            })
+            .collect();
+        if crossed.is_empty() {
+            return OrderOutcome {
+                paths,
+                expansions,
+                rounds,
+            };
+        }
+        for f in crossed {
+            stuck[f] = true;
+        }
+    }
+}
+
+/// Whether a robot following `path` (and staying on its last cell) ever comes too close to a
+/// robot standing on `cell` for ever.
+fn touches(
+    grid: &Grid,
+    path: &[CellIndex],
+    cell: crate::map::Cell,
+    separation: Separation,
+) -> bool {
+    match separation {
+        Separation::VertexEdge => path.iter().any(|&c| grid.cell(c) == cell),
+        Separation::Seed => {
+            let near = |c: CellIndex| grid.cell(c).manhattan(cell) < 2;
+            path.iter().skip(1).any(|&c| near(c)) || path.last().is_some_and(|&c| near(c))
+        }
+    }
+}
+
+/// A prioritized plan for every robot.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Solution {
+    /// Per robot (task order): one cell per step from step 0 to its final arrival; an
+    /// unsolved robot's path is its start cell alone.
+    pub paths: Vec<Vec<CellIndex>>,
+    pub solved: Vec<bool>,
+    /// The priority order that produced it, highest first.
+    pub order: Vec<usize>,
+    /// States expanded by every search of every order tried.
+    pub expansions: u64,
+    /// Priority orders planned, the given one included.
+    pub orders_tried: u32,
+}
+
+impl Solution {
+    pub fn solved_count(&self) -> usize {
+        self.solved.iter().filter(|s| **s).count()
+    }
+
+    /// Robots (0-based, task order) without a path.
+    pub fn unsolved(&self) -> Vec<usize> {
+        (0..self.solved.len())
+            .filter(|&a| !self.solved[a])
+            .collect()
+    }
+
+    /// Sum over solved robots of the step of their final arrival.
+    pub fn soc(&self) -> u64 {
+        self.paths
+            .iter()
+            .zip(&self.solved)
+            .filter(|(_, s)| **s)
+            .map(|(p, _)| (p.len() - 1) as u64)
+            .sum()
+    }
+
+    /// The latest final arrival of a solved robot.
+    pub fn makespan(&self) -> u64 {
+        self.paths
+            .iter()
+            .zip(&self.solved)
+            .filter(|(_, s)| **s)
+            .map(|(p, _)| (p.len() - 1) as u64)
+            .max()
+            .unwrap_or(0)
+    }
+}
+
+/// Plans `initial_order`, then, while robots stay unsolved and `keep_going()` says so, up to
+/// `settings.restarts` other orders: the robots that failed in the best order so far move to
+/// the front, and the rest are shuffled. The best order (most robots solved, then lowest sum of
+/// costs, then first found) wins. Deterministic for a given seed as long as `keep_going` does
+/// not cut the restarts short.
+pub fn plan(
+    instance: &Instance,
+    settings: &PlanSettings,
+    initial_order: &[usize],
+    distances: &mut DistanceCache,
+    keep_going: &mut dyn FnMut() -> bool,
+) -> Solution {
+    let mut rng = SplitMix64::new(settings.seed);
+    let mut order = initial_order.to_vec();
+    let mut best = plan_in_order(instance, &order, settings, distances);
+    let mut best_order = order.clone();
+    let mut expansions = best.expansions;
+    let mut orders_tried = 1;
+    let n = instance.tasks.len();
+    while orders_tried <= settings.restarts && best.solved_count() < n && keep_going() {
+        let (mut failed, mut rest): (Vec<usize>, Vec<usize>) =
+            best_order.iter().partition(|&&a| best.paths[a].is_none());
+        rng.shuffle(&mut failed);
+        rng.shuffle(&mut rest);
+        order.clear();
+        order.extend(failed);
+        order.extend(rest);
+        let outcome = plan_in_order(instance, &order, settings, distances);
+        expansions += outcome.expansions;
+        orders_tried += 1;
+        let better = (outcome.solved_count(), std::cmp::Reverse(outcome.soc()))
+            > (best.solved_count(), std::cmp::Reverse(best.soc()));
+        if better {
+            best = outcome;
+            best_order = order.clone();
+        }
+    }
+    let solved = best.paths.iter().map(Option::is_some).collect();
+    let paths = best
+        .paths
+        .into_iter()
+        .enumerate()
+        .map(|(a, p)| p.unwrap_or_else(|| vec![instance.grid.index(instance.tasks[a].start)]))
+        .collect();
+    Solution {
+        paths,
+        solved,
+        order: best_order,
+        expansions,
+        orders_tried,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::{parse_map, Cell};
+
+    fn grid(rows: &[&str]) -> Grid {
+        let text = format!(
+            "type octile\nheight {}\nwidth {}\nmap\n{}\n",
+            rows.len(),
+            rows[0].len(),
+            rows.join("\n")
+        );
+        parse_map(&text, "test.map").unwrap()
+    }
+
+    fn task(s: (u32, u32), g: (u32, u32)) -> Task {
+        Task {
+            start: Cell::new(s.0, s.1),
+            goal: Cell::new(g.0, g.1),
+        }
+    }
+
+    #[test]
+    fn robot_behind_a_stuck_robot_goes_around() {
+        let g = grid(&[
+            "@@@@@@@@@",
+            "@.......@",
+            "@.@@@@@.@",
+            "@.@...@.@",
+            "@.@@@@@.@",
+            "@.......@",
+            "@@@@@@@@@",
+        ]);
+        let tasks = [task((1, 3), (4, 3)), task((1, 1), (1, 5))];
+        let instance = Instance::new(&g, &tasks);
+        let out = plan_in_order(
+            &instance,
+            &[0, 1],
+            &PlanSettings::default(),
+            &mut DistanceCache::new(),
+        );
+        assert!(out.paths[0].is_none());
+        assert_eq!(out.paths[1].as_ref().map(|p| p.len() - 1), Some(16));
+    }
+}

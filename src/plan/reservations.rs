@@ -1,0 +1,297 @@
+//! The reservation table: which cells, and which moves between cells, robots of higher
+//! priority have already claimed at which plan steps.
+//!
+//! Per cell it keeps the *safe intervals* (maximal runs of steps at which the cell is free),
+//! which is what SIPP searches over and what space-time A* queries one step at a time, so both
+//! planners see exactly the same constraints. Moves are kept separately as swap (edge)
+//! reservations: in `vertex-edge` separation a robot may not move u→v during the step in which
+//! a higher robot moves v→u.
+//!
+//! A path reserves its last cell for ever (goal persistence): a robot that has arrived stays,
+//! so nobody below it may cross that cell after its arrival, and a lower robot may only finish
+//! on a cell whose last safe interval is unbounded.
+
+use rustc_hash::FxHashSet;
+
+use crate::map::{CellIndex, Grid};
+
+use super::Separation;
+
+/// The open end of a safe interval that nothing ever closes.
+pub const FOREVER: u32 = u32::MAX;
+
+/// A maximal run of steps `start..=end` at which a cell is free. `end == FOREVER` means the
+/// cell stays free from `start` on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Interval {
+    pub start: u32,
+    pub end: u32,
+}
+
+impl Interval {
+    pub fn contains(&self, t: u32) -> bool {
+        self.start <= t && t <= self.end
+    }
+
+    pub fn is_unbounded(&self) -> bool {
+        self.end == FOREVER
+    }
+}
+
+const ALWAYS_FREE: [Interval; 1] = [Interval {
+    start: 0,
+    end: FOREVER,
+}];
+
+/// Reservations of higher-priority robots, queried by one lower robot's search.
+#[derive(Debug, Clone)]
+pub struct ReservationTable {
+    separation: Separation,
+    width: u32,
+    height: u32,
+    free: Vec<bool>,
+    /// Safe intervals per cell, sorted and disjoint; only meaningful where `touched` is set
+    /// (an untouched cell is free at every step, and most cells of a big map stay untouched).
+    intervals: Vec<Vec<Interval>>,
+    touched: Vec<bool>,
+    /// Moves `from → to` starting at step `t`, packed by [`edge_key`].
+    edges: FxHashSet<u64>,
+    /// From this step on nothing in the table changes any more.
+    settled_from: u32,
+}
+
+impl ReservationTable {
+    pub fn new(grid: &Grid, separation: Separation) -> Self {
+        let free = (0..grid.len() as u32)
+            .map(|i| grid.is_free_index(i))
+            .collect();
+        Self {
+            separation,
+            width: grid.width(),
+            height: grid.height(),
+            free,
+            intervals: vec![Vec::new(); grid.len()],
+            touched: vec![false; grid.len()],
+            edges: FxHashSet::default(),
+            settled_from: 0,
+        }
+    }
+
+    pub fn separation(&self) -> Separation {
+        self.separation
+    }
+
+    /// The step from which the table is constant: a search state at a later step is
+    /// equivalent to the same cell at this step.
+    pub fn settled_from(&self) -> u32 {
+        self.settled_from
+    }
+
+    /// The safe intervals of a cell, sorted. Empty when the cell is never free.
+    #[inline]
+    pub fn intervals(&self, cell: CellIndex) -> &[Interval] {
+        if self.touched[cell as usize] {
+            &self.intervals[cell as usize]
+        } else {
+            &ALWAYS_FREE
+        }
+    }
+
+    /// The safe interval of `cell` that contains step `t`, if the cell is free then.
+    pub fn interval_at(&self, cell: CellIndex, t: u32) -> Option<(usize, Interval)> {
+        let list = self.intervals(cell);
+        let i = list.partition_point(|iv| iv.end < t);
+        list.get(i).filter(|iv| iv.start <= t).map(|iv| (i, *iv))
+    }
+
+    /// Whether `cell` is free at step `t`.
+    #[inline]
+    pub fn is_free(&self, cell: CellIndex, t: u32) -> bool {
+        self.interval_at(cell, t).is_some()
+    }
+
+    /// Whether a move `from → to` leaving at step `t` (arriving at `t + 1`) would swap with a
+    /// higher robot. Always `false` in seed separation, where a swap is already a distance
+    /// violation at step `t`.
+    #[inline]
+    pub fn is_swap_blocked(&self, from: CellIndex, to: CellIndex, t: u32) -> bool {
+        from != to && !self.edges.is_empty() && self.edges.contains(&self.edge_key(to, from, t))
+    }
+
+    /// Reserves a path for its robot: its cell at every step from 0, its moves, and its last
+    /// cell for ever after.
+    pub fn reserve_path(&mut self, path: &[CellIndex]) {
+        let Some((&last, _)) = path.split_last() else {
+            return;
+        };
+        for (t, &cell) in path.iter().enumerate() {
+            self.occupy(cell, t as u32);
+        }
+        if self.separation == Separation::VertexEdge {
+            for (t, pair) in path.windows(2).enumerate() {
+                if pair[0] != pair[1] {
+                    let key = self.edge_key(pair[0], pair[1], t as u32);
+                    self.edges.insert(key);
+                }
+            }
+        }
+        self.occupy_from(last, (path.len() - 1) as u32);
+    }
+
+    /// Reserves a cell at every step: a robot that does not move, or a frozen body.
+    pub fn reserve_static(&mut self, cell: CellIndex) {
+        self.occupy_from(cell, 0);
+    }
+
+    /// The cells a robot standing on `cell` at step `t` keeps others out of.
+    fn footprint(&self, cell: CellIndex, t: u32) -> impl Iterator<Item = CellIndex> {
+        // Seed separation keeps others at Manhattan distance 2 or more, so a robot also claims
+        // its four neighbours; at step 0 the robots stand where the scenario put them and
+        // nobody can be asked to keep a distance.
+        let spread = self.separation == Separation::Seed && t > 0;
+        let (x, y, w) = (cell % self.width, cell / self.width, self.width);
+        let around = [
+            (spread && y > 0).then(|| cell - w),
+            (spread && y + 1 < self.height).then(|| cell + w),
+            (spread && x > 0).then(|| cell - 1),
+            (spread && x + 1 < self.width).then(|| cell + 1),
+        ];
+        std::iter::once(cell).chain(around.into_iter().flatten())
+    }
+
+    fn occupy(&mut self, cell: CellIndex, t: u32) {
+        let cells: Vec<CellIndex> = self.footprint(cell, t).collect();
+        for c in cells {
+            if self.free[c as usize] {
+                self.block_at(c, t);
+            }
+        }
+        self.settled_from = self.settled_from.max(t.saturating_add(1));
+    }
+
+    fn occupy_from(&mut self, cell: CellIndex, t: u32) {
+        // A robot parked from step 0 still claims its seed neighbourhood from step 1 on.
+        let cells: Vec<CellIndex> = self.footprint(cell, t.max(1)).collect();
+        for c in cells {
+            if self.free[c as usize] {
+                let from = if c == cell { t } else { t.max(1) };
+                self.block_from(c, from);
+            }
+        }
+        self.settled_from = self.settled_from.max(t.max(1));
+    }
+
+    fn list_mut(&mut self, cell: CellIndex) -> &mut Vec<Interval> {
+        let i = cell as usize;
+        if !self.touched[i] {
+            self.touched[i] = true;
+            self.intervals[i] = ALWAYS_FREE.to_vec();
+        }
+        &mut self.intervals[i]
+    }
+
+    /// Removes step `t` from the cell's safe intervals.
+    fn block_at(&mut self, cell: CellIndex, t: u32) {
+        let list = self.list_mut(cell);
+        let i = list.partition_point(|iv| iv.end < t);
+        let Some(iv) = list.get(i).copied().filter(|iv| iv.start <= t) else {
+            return; // already blocked
+        };
+        let before = (iv.start < t).then(|| Interval {
+            start: iv.start,
+            end: t - 1,
+        });
+        let after = (t < iv.end).then(|| Interval {
+            start: t + 1,
+            end: iv.end,
+        });
+        match (before, after) {
+            (Some(b), Some(a)) => {
+                list[i] = b;
+                list.insert(i + 1, a);
+            }
+            (Some(b), None) => list[i] = b,
+            (None, Some(a)) => list[i] = a,
+            (None, None) => {
+                list.remove(i);
+            }
+        }
+    }
+
+    /// Removes every step from `t` on from the cell's safe intervals.
+    fn block_from(&mut self, cell: CellIndex, t: u32) {
+        let list = self.list_mut(cell);
+        let i = list.partition_point(|iv| iv.end < t);
+        list.truncate(i + 1);
+        if let Some(iv) = list.get_mut(i) {
+            if iv.start >= t {
+                list.truncate(i);
+            } else {
+                iv.end = t - 1;
+            }
+        }
+    }
+
+    fn edge_key(&self, from: CellIndex, to: CellIndex, t: u32) -> u64 {
+        let direction: u64 = if to + self.width == from {
+            0
+        } else if from + self.width == to {
+            1
+        } else if to + 1 == from {
+            2
+        } else {
+            3
+        };
+        ((from as u64) << 34) | (direction << 32) | t as u64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(n: u32) -> Grid {
+        Grid::from_free(n, 1, vec![true; n as usize])
+    }
+
+    #[test]
+    fn path_splits_intervals_and_parks_forever() {
+        let grid = line(4);
+        let mut table = ReservationTable::new(&grid, Separation::VertexEdge);
+        table.reserve_path(&[0, 1, 2]);
+        assert_eq!(
+            table.intervals(0),
+            &[Interval {
+                start: 1,
+                end: FOREVER
+            }]
+        );
+        assert_eq!(
+            table.intervals(1),
+            &[
+                Interval { start: 0, end: 0 },
+                Interval {
+                    start: 2,
+                    end: FOREVER
+                }
+            ]
+        );
+        assert_eq!(table.intervals(2), &[Interval { start: 0, end: 1 }]);
+        assert!(table.is_swap_blocked(1, 0, 0));
+        assert!(!table.is_swap_blocked(0, 1, 0));
+        assert!(!table.is_swap_blocked(2, 1, 0));
+        assert_eq!(table.settled_from(), 3);
+    }
+
+    #[test]
+    fn seed_separation_claims_neighbours_after_step_zero() {
+        let grid = line(5);
+        let mut table = ReservationTable::new(&grid, Separation::Seed);
+        table.reserve_path(&[2, 2]);
+        assert!(table.is_free(1, 0));
+        assert!(!table.is_free(1, 1));
+        assert!(!table.is_free(3, 7));
+        assert!(table.is_free(0, 7));
+        assert!(!table.is_swap_blocked(2, 1, 0));
+    }
+}
