@@ -5,7 +5,6 @@ use std::time::{Duration, Instant};
 
 use clap::{Args, ValueEnum};
 
-use crate::map::DistanceCache;
 use crate::plan::{self, Instance, PlanSettings, Planner, Separation, Solution};
 use crate::solution::SolutionFile;
 
@@ -133,15 +132,15 @@ pub fn plan_loaded(
     };
     let started = Instant::now();
     let mut keep_going = || time_limit.is_none_or(|limit| started.elapsed() < limit);
-    let mut distances = DistanceCache::new();
+    let mut workspace = plan::Workspace::new();
     let solution = plan::plan(
         &instance,
         settings,
         &loaded.order,
-        &mut distances,
+        &mut workspace,
         &mut keep_going,
     );
-    let bounds = plan::lower_bounds(&loaded.grid, &loaded.tasks, &mut distances);
+    let bounds = plan::lower_bounds(&loaded.grid, &loaded.tasks, &mut workspace.distances);
     let elapsed = started.elapsed();
     let file = SolutionFile::new(
         loaded.source.clone(),

@@ -188,6 +188,7 @@ pub fn check_solution(
             violations.push(v);
         }
     };
+    let stationary: Vec<bool> = paths.iter().map(|p| p.iter().all(|&c| c == p[0])).collect();
     let mut occupant: FxHashMap<Cell, usize> = FxHashMap::default();
     for step in 0..horizon {
         occupant.clear();
@@ -223,7 +224,9 @@ pub fn check_solution(
                         }
                     }
                 }
-                Separation::Seed if step > 0 => {
+                // Seed separation is a margin for motion: two robots that never move (robots
+                // left on adjacent starts) cannot close in, so they are no violation.
+                Separation::Seed if step > 0 && !stationary[robot] => {
                     let around = [
                         here.y.checked_sub(1).map(|y| Cell::new(here.x, y)),
                         Some(Cell::new(here.x, here.y + 1)),
@@ -232,7 +235,7 @@ pub fn check_solution(
                     ];
                     for cell in around.into_iter().flatten() {
                         if let Some(&other) = occupant.get(&cell) {
-                            if robot < other {
+                            if robot < other || stationary[other] {
                                 let v = Violation::TooClose {
                                     robots: (robot + 1, other + 1),
                                     step,

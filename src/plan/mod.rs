@@ -19,9 +19,12 @@ use crate::map::{CellIndex, DistanceCache, DistanceTable, Grid, Task, UNREACHABL
 
 pub use astar::space_time_astar;
 pub use check::{check_solution, Violation};
-pub use prioritized::{plan, plan_in_order, Instance, OrderOutcome, Solution};
+pub use prioritized::{
+    next_round, plan, plan_in_order, plan_robot, reservations_for, rpp_avoid, Instance,
+    OrderOutcome, Round, Solution,
+};
 pub use reservations::{Interval, ReservationTable, FOREVER};
-pub use sipp::sipp;
+pub use sipp::{sipp, sipp_with, SippScratch};
 
 /// How far apart two robots must stay.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
@@ -124,10 +127,29 @@ impl SearchOutcome {
     }
 }
 
+/// What the searches keep between robots: distance tables by goal and scratch buffers.
+/// Reusing one across robots (and priority orders) saves a BFS per goal and an allocation the
+/// size of the map per search.
+#[derive(Debug, Default)]
+pub struct Workspace {
+    pub distances: DistanceCache,
+    sipp: SippScratch,
+}
+
+impl Workspace {
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
 /// Runs the chosen single-robot planner.
-pub fn search(planner: Planner, problem: &SearchProblem) -> SearchOutcome {
+pub fn search(
+    planner: Planner,
+    problem: &SearchProblem,
+    workspace: &mut Workspace,
+) -> SearchOutcome {
     match planner {
-        Planner::Sipp => sipp(problem),
+        Planner::Sipp => sipp_with(problem, &mut workspace.sipp),
         Planner::Astar => space_time_astar(problem),
     }
 }

@@ -10,10 +10,12 @@
 //! returned solution is therefore collision-free including its unsolved robots, which is what
 //! the checker verifies.
 
-use crate::map::{CellIndex, DistanceCache, Grid, Task};
+use crate::map::{CellIndex, Grid, Task};
 
 use super::rng::SplitMix64;
-use super::{search, PlanSettings, ReservationTable, SearchProblem, Separation};
+use super::{
+    search, PlanSettings, ReservationTable, SearchOutcome, SearchProblem, Separation, Workspace,
+};
 
 /// A planning problem: the map, the robots' tasks, and what else moves or stands in the way.
 #[derive(Debug, Clone, Copy)]
@@ -63,96 +65,196 @@ impl OrderOutcome {
     }
 }
 
-/// Plans the robots in `order` (indices into `instance.tasks`, highest priority first).
+/// Which robots one planning round treats as static, and which robots keep the paths of the
+/// round before. Rounds after the first exist only when a robot that found no path was crossed
+/// by a robot above it (see the module doc).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Round {
+    /// Per robot: stands on its start for ever, reserved before anyone plans.
+    pub stuck: Vec<bool>,
+    /// Robots at ranks `0..keep_before` of the order keep their paths from the round before;
+    /// the rest plan again.
+    pub keep_before: usize,
+}
+
+impl Round {
+    pub fn first(robots: usize) -> Self {
+        Self {
+            stuck: vec![false; robots],
+            keep_before: 0,
+        }
+    }
+}
+
+/// The reservation table a robot plans against: scripted obstacles, frozen cells, the round's
+/// stuck robots, and the robots above it in order — each `(robot, Some(path))`, or
+/// `(robot, None)` for one that found no path and so stands on its start.
+pub fn reservations_for<'p>(
+    instance: &Instance,
+    settings: &PlanSettings,
+    round: &Round,
+    above: impl IntoIterator<Item = (usize, Option<&'p [CellIndex]>)>,
+) -> ReservationTable {
+    let grid = instance.grid;
+    let mut table = ReservationTable::new(grid, settings.separation);
+    for o in instance.obstacles {
+        table.reserve_path(o);
+    }
+    for &f in instance.frozen {
+        table.reserve_static(f);
+    }
+    for (a, _) in round.stuck.iter().enumerate().filter(|(_, s)| **s) {
+        table.reserve_static(grid.index(instance.tasks[a].start));
+    }
+    for (a, path) in above {
+        reserve_outcome(&mut table, instance, a, path);
+    }
+    table
+}
+
+fn reserve_outcome(
+    table: &mut ReservationTable,
+    instance: &Instance,
+    robot: usize,
+    path: Option<&[CellIndex]>,
+) {
+    match path {
+        Some(p) => table.reserve_path(p),
+        None => table.reserve_static(instance.grid.index(instance.tasks[robot].start)),
+    }
+}
+
+/// The RPP rule's forbidden cells for `robot`: the starts of the robots below it in `order`
+/// that are not stuck. `None` when the rule is off.
+pub fn rpp_avoid(
+    instance: &Instance,
+    settings: &PlanSettings,
+    order: &[usize],
+    round: &Round,
+    robot: usize,
+) -> Option<Vec<bool>> {
+    settings.rpp.then(|| {
+        let mut avoid = vec![false; instance.grid.len()];
+        let below = order.iter().skip_while(|&&a| a != robot).skip(1);
+        for &a in below.filter(|&&a| !round.stuck[a]) {
+            avoid[instance.grid.index(instance.tasks[a].start) as usize] = true;
+        }
+        avoid
+    })
+}
+
+/// Plans one robot against `table`. With the RPP rule, a robot that finds no path while
+/// avoiding `avoid` is planned again without it.
+pub fn plan_robot(
+    instance: &Instance,
+    settings: &PlanSettings,
+    table: &ReservationTable,
+    avoid: Option<&[bool]>,
+    robot: usize,
+    workspace: &mut Workspace,
+) -> SearchOutcome {
+    let grid = instance.grid;
+    let task = instance.tasks[robot];
+    let distance = workspace.distances.get(grid, grid.index(task.goal));
+    let mut problem = SearchProblem {
+        grid,
+        table,
+        start: grid.index(task.start),
+        goal: grid.index(task.goal),
+        distance: &distance,
+        avoid,
+    };
+    let mut outcome = search(settings.planner, &problem, workspace);
+    if outcome.path.is_none() && avoid.is_some() {
+        problem.avoid = None;
+        let again = search(settings.planner, &problem, workspace);
+        outcome = SearchOutcome {
+            path: again.path,
+            expansions: outcome.expansions + again.expansions,
+        };
+    }
+    outcome
+}
+
+/// After a round with these `paths` (per robot; `None` for stuck or failed robots): the next
+/// round, or `None` when this round's plan stands (no failed robot is crossed by a robot above
+/// it). The robots crossed become stuck; every robot from the first one that crossed any of
+/// them on plans again.
+pub fn next_round(
+    instance: &Instance,
+    settings: &PlanSettings,
+    order: &[usize],
+    round: &Round,
+    paths: &[Option<Vec<CellIndex>>],
+) -> Option<Round> {
+    let grid = instance.grid;
+    let mut next = round.clone();
+    let mut first_crosser = usize::MAX;
+    for (rank, &f) in order.iter().enumerate() {
+        if round.stuck[f] || paths[f].is_some() {
+            continue;
+        }
+        let cell = grid.cell(grid.index(instance.tasks[f].start));
+        let crosser = order[..rank].iter().position(|&b| {
+            paths[b]
+                .as_deref()
+                .is_some_and(|p| touches(grid, p, cell, settings.separation))
+        });
+        if let Some(c) = crosser {
+            next.stuck[f] = true;
+            first_crosser = first_crosser.min(c);
+        }
+    }
+    (first_crosser != usize::MAX).then(|| {
+        next.keep_before = first_crosser;
+        next
+    })
+}
+
+/// Plans the robots in `order` (indices into `instance.tasks`, highest priority first),
+/// round after round until no failed robot is crossed.
 pub fn plan_in_order(
     instance: &Instance,
     order: &[usize],
     settings: &PlanSettings,
-    distances: &mut DistanceCache,
+    workspace: &mut Workspace,
 ) -> OrderOutcome {
-    let grid = instance.grid;
     let n = instance.tasks.len();
-    let start = |a: usize| grid.index(instance.tasks[a].start);
-    let goal = |a: usize| grid.index(instance.tasks[a].goal);
-    let mut rank = vec![usize::MAX; n];
-    for (r, &a) in order.iter().enumerate() {
-        rank[a] = r;
-    }
-    let mut stuck = vec![false; n];
+    let mut round = Round::first(n);
+    let mut paths: Vec<Option<Vec<CellIndex>>> = vec![None; n];
     let mut expansions = 0;
     let mut rounds = 0;
     loop {
         rounds += 1;
-        let mut table = ReservationTable::new(grid, settings.separation);
-        for o in instance.obstacles {
-            table.reserve_path(o);
+        let kept = &order[..round.keep_before];
+        let mut table = reservations_for(
+            instance,
+            settings,
+            &round,
+            kept.iter().map(|&a| (a, paths[a].as_deref())),
+        );
+        for &a in &order[round.keep_before..] {
+            paths[a] = None;
         }
-        for &f in instance.frozen {
-            table.reserve_static(f);
-        }
-        for a in (0..n).filter(|&a| stuck[a]) {
-            table.reserve_static(start(a));
-        }
-        let mut avoid = settings.rpp.then(|| {
-            let mut avoid = vec![false; grid.len()];
-            for &a in order.iter().filter(|&&a| !stuck[a]) {
-                avoid[start(a) as usize] = true;
-            }
-            avoid
-        });
-        let mut paths: Vec<Option<Vec<CellIndex>>> = vec![None; n];
-        let mut failed = Vec::new();
-        for &a in order.iter().filter(|&&a| !stuck[a]) {
-            if let Some(avoid) = avoid.as_mut() {
-                avoid[start(a) as usize] = false;
-            }
-            let distance = distances.get(grid, goal(a));
-            let mut problem = SearchProblem {
-                grid,
-                table: &table,
-                start: start(a),
-                goal: goal(a),
-                distance: &distance,
-                avoid: avoid.as_deref(),
-            };
-            let mut outcome = search(settings.planner, &problem);
-            if outcome.path.is_none() && problem.avoid.is_some() {
-                expansions += outcome.expansions;
-                problem.avoid = None;
-                outcome = search(settings.planner, &problem);
-            }
+        for &a in order[round.keep_before..]
+            .iter()
+            .filter(|&&a| !round.stuck[a])
+        {
+            let avoid = rpp_avoid(instance, settings, order, &round, a);
+            let outcome = plan_robot(instance, settings, &table, avoid.as_deref(), a, workspace);
             expansions += outcome.expansions;
-            match outcome.path {
-                Some(path) => {
-                    table.reserve_path(&path);
-                    paths[a] = Some(path);
-                }
-                None => {
-                    table.reserve_static(start(a));
-                    failed.push(a);
+            reserve_outcome(&mut table, instance, a, outcome.path.as_deref());
+            paths[a] = outcome.path;
+        }
+        match next_round(instance, settings, order, &round, &paths) {
+            Some(next) => round = next,
+            None => {
+                return OrderOutcome {
+                    paths,
+                    expansions,
+                    rounds,
                 }
             }
-        }
-        let crossed: Vec<usize> = failed
-            .into_iter()
-            .filter(|&f| {
-                let cell = grid.cell(start(f));
-                let earlier = order[..rank[f]].iter().filter_map(|&b| paths[b].as_deref());
-                let obstacles = instance.obstacles.iter().map(Vec::as_slice);
-                earlier
-                    .chain(obstacles)
-                    .any(|p| touches(grid, p, cell, settings.separation))
-            })
-            .collect();
-        if crossed.is_empty() {
-            return OrderOutcome {
-                paths,
-                expansions,
-                rounds,
-            };
-        }
-        for f in crossed {
-            stuck[f] = true;
         }
     }
 }
@@ -232,12 +334,12 @@ pub fn plan(
     instance: &Instance,
     settings: &PlanSettings,
     initial_order: &[usize],
-    distances: &mut DistanceCache,
+    workspace: &mut Workspace,
     keep_going: &mut dyn FnMut() -> bool,
 ) -> Solution {
     let mut rng = SplitMix64::new(settings.seed);
     let mut order = initial_order.to_vec();
-    let mut best = plan_in_order(instance, &order, settings, distances);
+    let mut best = plan_in_order(instance, &order, settings, workspace);
     let mut best_order = order.clone();
     let mut expansions = best.expansions;
     let mut orders_tried = 1;
@@ -250,7 +352,7 @@ pub fn plan(
         order.clear();
         order.extend(failed);
         order.extend(rest);
-        let outcome = plan_in_order(instance, &order, settings, distances);
+        let outcome = plan_in_order(instance, &order, settings, workspace);
         expansions += outcome.expansions;
         orders_tried += 1;
         let better = (outcome.solved_count(), std::cmp::Reverse(outcome.soc()))

@@ -12,8 +12,6 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-use rustc_hash::FxHashMap;
-
 use crate::map::{CellIndex, UNREACHABLE};
 
 use super::{SearchOutcome, SearchProblem};
@@ -25,8 +23,49 @@ struct Node {
 }
 
 const NO_PARENT: u32 = u32::MAX;
+const NOT_REACHED: u32 = u32::MAX;
+
+/// Buffers one robot's search reuses from the last: the earliest arrival per (cell, interval)
+/// lives in one flat array, found through a per-cell offset that is valid only when the cell's
+/// stamp equals the current search's generation. This replaces a hash map, which dominated the
+/// search's time.
+#[derive(Debug, Default)]
+pub struct SippScratch {
+    stamp: Vec<u32>,
+    base: Vec<u32>,
+    best: Vec<u32>,
+    generation: u32,
+}
+
+impl SippScratch {
+    fn begin(&mut self, cells: usize) {
+        if self.stamp.len() != cells || self.generation == u32::MAX {
+            self.stamp = vec![0; cells];
+            self.base = vec![0; cells];
+            self.generation = 0;
+        }
+        self.generation += 1;
+        self.best.clear();
+    }
+
+    /// The earliest arrival slot of interval `interval` of `cell`, which has `count` intervals.
+    #[inline]
+    fn slot(&mut self, cell: CellIndex, interval: usize, count: usize) -> &mut u32 {
+        let c = cell as usize;
+        if self.stamp[c] != self.generation {
+            self.stamp[c] = self.generation;
+            self.base[c] = self.best.len() as u32;
+            self.best.resize(self.best.len() + count, NOT_REACHED);
+        }
+        &mut self.best[self.base[c] as usize + interval]
+    }
+}
 
 pub fn sipp(problem: &SearchProblem) -> SearchOutcome {
+    sipp_with(problem, &mut SippScratch::default())
+}
+
+pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOutcome {
     let SearchProblem {
         grid,
         table,
@@ -50,10 +89,8 @@ pub fn sipp(problem: &SearchProblem) -> SearchOutcome {
         arrival: 0,
         parent: NO_PARENT,
     }];
-    // Earliest arrival found so far per (cell, interval index).
-    let mut best: FxHashMap<u64, u32> = FxHashMap::default();
-    let key = |cell: CellIndex, interval: usize| ((cell as u64) << 32) | interval as u64;
-    best.insert(key(start, start_interval), 0);
+    scratch.begin(grid.len());
+    *scratch.slot(start, start_interval, table.intervals(start).len()) = 0;
     // Ordered by f, then deeper first (larger g), then first pushed, for determinism.
     let mut open: BinaryHeap<Reverse<(u32, Reverse<u32>, u32, u32)>> = BinaryHeap::new();
     open.push(Reverse((h_start, Reverse(0), 0, 0)));
@@ -64,10 +101,8 @@ pub fn sipp(problem: &SearchProblem) -> SearchOutcome {
         let Some((interval_index, interval)) = table.interval_at(cell, arrival) else {
             continue;
         };
-        if best
-            .get(&key(cell, interval_index))
-            .is_some_and(|&b| b < arrival)
-        {
+        let count = table.intervals(cell).len();
+        if *scratch.slot(cell, interval_index, count) < arrival {
             continue; // a better arrival in this interval was expanded already
         }
         expansions += 1;
@@ -102,11 +137,11 @@ pub fn sipp(problem: &SearchProblem) -> SearchOutcome {
                 if t > iv.end || t - 1 > interval.end {
                     continue;
                 }
-                let k = key(next, j);
-                if best.get(&k).is_some_and(|&b| b <= t) {
+                let slot = scratch.slot(next, j, list.len());
+                if *slot <= t {
                     continue;
                 }
-                best.insert(k, t);
+                *slot = t;
                 nodes.push(Node {
                     cell: next,
                     arrival: t,
