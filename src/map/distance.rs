@@ -5,7 +5,6 @@
 //! on maps with walls. A table is computed once per goal and shared through [`DistanceCache`],
 //! so random-restart orders do not redo it.
 
-use std::collections::VecDeque;
 use std::sync::Arc;
 
 use rustc_hash::FxHashMap;
@@ -27,17 +26,22 @@ impl DistanceTable {
     /// Backward BFS from `goal` over the free cells of `grid`.
     pub fn new(grid: &Grid, goal: CellIndex) -> Self {
         let mut distance = vec![UNREACHABLE; grid.len()];
-        let mut queue = VecDeque::new();
+        // Every cell enters the queue at most once, so a vector with a read cursor is the
+        // whole FIFO.
+        let mut queue = Vec::with_capacity(grid.len());
         if grid.is_free_index(goal) {
             distance[goal as usize] = 0;
-            queue.push_back(goal);
+            queue.push(goal);
         }
-        while let Some(cell) = queue.pop_front() {
+        let mut head = 0;
+        while let Some(&cell) = queue.get(head) {
+            head += 1;
             let next = distance[cell as usize] + 1;
             for n in grid.neighbours(cell) {
-                if distance[n as usize] == UNREACHABLE {
-                    distance[n as usize] = next;
-                    queue.push_back(n);
+                let d = &mut distance[n as usize];
+                if *d == UNREACHABLE {
+                    *d = next;
+                    queue.push(n);
                 }
             }
         }

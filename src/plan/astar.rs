@@ -72,7 +72,9 @@ pub fn space_time_astar(problem: &SearchProblem) -> SearchOutcome {
         }
         let next_t = t + 1;
         for next in std::iter::once(cell).chain(grid.neighbours(cell)) {
-            if blocked(next) || !table.is_free(next, next_t) || table.is_swap_blocked(cell, next, t)
+            if blocked(next)
+                || !table.is_free(next, next_t)
+                || (!table.is_free(cell, next_t) && table.is_swap_blocked(cell, next, t))
             {
                 continue;
             }

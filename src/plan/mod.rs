@@ -11,6 +11,8 @@ pub mod check;
 mod prioritized;
 mod reservations;
 mod rng;
+#[cfg(test)]
+mod search_tests;
 mod sipp;
 
 use serde::{Deserialize, Serialize};
@@ -21,7 +23,7 @@ pub use astar::space_time_astar;
 pub use check::{check_solution, Violation};
 pub use prioritized::{
     next_round, plan, plan_in_order, plan_robot, reservations_for, rpp_avoid, Instance,
-    OrderOutcome, Round, Solution,
+    OrderOutcome, Round, Solution, MAX_PROMOTIONS,
 };
 pub use reservations::{Interval, ReservationTable, FOREVER};
 pub use sipp::{sipp, sipp_with, SippScratch};

@@ -4,11 +4,11 @@
 //!
 //! A robot that finds no path stays on its start cell for ever, as an obstacle. Robots planned
 //! *after* it see it at once; robots planned *before* it may have planned through that cell,
-//! which in a real fleet is a collision. So when that happens the order is planned again with
-//! every such stuck robot reserved as a static obstacle from the start, until no stuck robot
-//! is crossed (each round adds at least one robot to the static set, so this ends). Every
-//! returned solution is therefore collision-free including its unsolved robots, which is what
-//! the checker verifies.
+//! which in a real fleet is a collision. So when that happens another round follows (see
+//! [`next_round`]): the crossed robot moves up the order to plan before the robot that
+//! crossed it, and from there on everyone plans again; a robot moved too often becomes a
+//! static obstacle instead. Every returned solution is therefore collision-free including its
+//! unsolved robots, which is what the checker verifies.
 
 use crate::map::{CellIndex, Grid, Task};
 
@@ -45,8 +45,10 @@ impl<'a> Instance<'a> {
 pub struct OrderOutcome {
     /// Per robot (task order): its path, or `None` when it stays on its start.
     pub paths: Vec<Option<Vec<CellIndex>>>,
+    /// The order of the last round: the given one, with crossed robots moved up.
+    pub order: Vec<usize>,
     pub expansions: u64,
-    /// How many times the order was planned (1 when no stuck robot was crossed).
+    /// How many rounds were planned (1 when no failed robot was crossed).
     pub rounds: u32,
 }
 
@@ -65,22 +67,31 @@ impl OrderOutcome {
     }
 }
 
-/// Which robots one planning round treats as static, and which robots keep the paths of the
-/// round before. Rounds after the first exist only when a robot that found no path was crossed
-/// by a robot above it (see the module doc).
+/// How often one robot may be moved up the order before it is left standing instead.
+pub const MAX_PROMOTIONS: u8 = 2;
+
+/// One planning round: the order it plans in, which robots it treats as static, and which
+/// robots keep their paths from the round before. Rounds after the first exist only when a
+/// robot that found no path was crossed by a robot above it (see the module doc).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Round {
+    /// Robot indices, highest priority first.
+    pub order: Vec<usize>,
     /// Per robot: stands on its start for ever, reserved before anyone plans.
     pub stuck: Vec<bool>,
+    /// Per robot: how often it was moved up the order.
+    pub promotions: Vec<u8>,
     /// Robots at ranks `0..keep_before` of the order keep their paths from the round before;
     /// the rest plan again.
     pub keep_before: usize,
 }
 
 impl Round {
-    pub fn first(robots: usize) -> Self {
+    pub fn first(order: &[usize], robots: usize) -> Self {
         Self {
+            order: order.to_vec(),
             stuck: vec![false; robots],
+            promotions: vec![0; robots],
             keep_before: 0,
         }
     }
@@ -125,17 +136,16 @@ fn reserve_outcome(
 }
 
 /// The RPP rule's forbidden cells for `robot`: the starts of the robots below it in `order`
-/// that are not stuck. `None` when the rule is off.
+/// in the round's order that are not stuck. `None` when the rule is off.
 pub fn rpp_avoid(
     instance: &Instance,
     settings: &PlanSettings,
-    order: &[usize],
     round: &Round,
     robot: usize,
 ) -> Option<Vec<bool>> {
     settings.rpp.then(|| {
         let mut avoid = vec![false; instance.grid.len()];
-        let below = order.iter().skip_while(|&&a| a != robot).skip(1);
+        let below = round.order.iter().skip_while(|&&a| a != robot).skip(1);
         for &a in below.filter(|&&a| !round.stuck[a]) {
             avoid[instance.grid.index(instance.tasks[a].start) as usize] = true;
         }
@@ -177,19 +187,24 @@ pub fn plan_robot(
 }
 
 /// After a round with these `paths` (per robot; `None` for stuck or failed robots): the next
-/// round, or `None` when this round's plan stands (no failed robot is crossed by a robot above
-/// it). The robots crossed become stuck; every robot from the first one that crossed any of
-/// them on plans again.
+/// round, or `None` when this round's plan stands because no robot that found no path is
+/// crossed by a robot above it. A crossed robot moves up the order to just before the first
+/// robot that crossed it, so that it plans first and the crosser plans around it; one that
+/// has been moved [`MAX_PROMOTIONS`] times already becomes stuck instead (a static obstacle
+/// for everyone). Every robot from the first changed rank on plans again. Each robot can be
+/// promoted only so often and stuck robots stay stuck, so the rounds end.
 pub fn next_round(
     instance: &Instance,
     settings: &PlanSettings,
-    order: &[usize],
     round: &Round,
     paths: &[Option<Vec<CellIndex>>],
 ) -> Option<Round> {
     let grid = instance.grid;
+    let order = &round.order;
     let mut next = round.clone();
-    let mut first_crosser = usize::MAX;
+    // (robot to move, the robot it moves in front of)
+    let mut moves: Vec<(usize, usize)> = Vec::new();
+    let mut first_changed = usize::MAX;
     for (rank, &f) in order.iter().enumerate() {
         if round.stuck[f] || paths[f].is_some() {
             continue;
@@ -200,19 +215,40 @@ pub fn next_round(
                 .as_deref()
                 .is_some_and(|p| touches(grid, p, cell, settings.separation))
         });
-        if let Some(c) = crosser {
+        let Some(c) = crosser else {
+            continue;
+        };
+        first_changed = first_changed.min(c);
+        if round.promotions[f] < MAX_PROMOTIONS {
+            next.promotions[f] += 1;
+            moves.push((f, order[c]));
+        } else {
             next.stuck[f] = true;
-            first_crosser = first_crosser.min(c);
         }
     }
-    (first_crosser != usize::MAX).then(|| {
-        next.keep_before = first_crosser;
-        next
-    })
+    if first_changed == usize::MAX {
+        return None;
+    }
+    if !moves.is_empty() {
+        let moved: Vec<usize> = moves.iter().map(|&(f, _)| f).collect();
+        next.order.clear();
+        for &a in order {
+            for &(f, before) in &moves {
+                if before == a {
+                    next.order.push(f);
+                }
+            }
+            if !moved.contains(&a) {
+                next.order.push(a);
+            }
+        }
+    }
+    next.keep_before = first_changed;
+    Some(next)
 }
 
 /// Plans the robots in `order` (indices into `instance.tasks`, highest priority first),
-/// round after round until no failed robot is crossed.
+/// round after round until no failed robot is crossed (see [`next_round`]).
 pub fn plan_in_order(
     instance: &Instance,
     order: &[usize],
@@ -220,37 +256,42 @@ pub fn plan_in_order(
     workspace: &mut Workspace,
 ) -> OrderOutcome {
     let n = instance.tasks.len();
-    let mut round = Round::first(n);
+    let mut round = Round::first(order, n);
     let mut paths: Vec<Option<Vec<CellIndex>>> = vec![None; n];
     let mut expansions = 0;
     let mut rounds = 0;
     loop {
         rounds += 1;
-        let kept = &order[..round.keep_before];
+        let (kept, rest) = round.order.split_at(round.keep_before);
         let mut table = reservations_for(
             instance,
             settings,
             &round,
             kept.iter().map(|&a| (a, paths[a].as_deref())),
         );
-        for &a in &order[round.keep_before..] {
+        for &a in rest {
             paths[a] = None;
         }
-        for &a in order[round.keep_before..]
-            .iter()
-            .filter(|&&a| !round.stuck[a])
-        {
-            let avoid = rpp_avoid(instance, settings, order, &round, a);
+        for &a in rest.iter().filter(|&&a| !round.stuck[a]) {
+            let avoid = rpp_avoid(instance, settings, &round, a);
             let outcome = plan_robot(instance, settings, &table, avoid.as_deref(), a, workspace);
             expansions += outcome.expansions;
             reserve_outcome(&mut table, instance, a, outcome.path.as_deref());
             paths[a] = outcome.path;
         }
-        match next_round(instance, settings, order, &round, &paths) {
+        tracing::debug!(
+            rounds,
+            replanned = rest.len(),
+            failed = rest.iter().filter(|&&a| paths[a].is_none()).count(),
+            expansions,
+            "planned a round"
+        );
+        match next_round(instance, settings, &round, &paths) {
             Some(next) => round = next,
             None => {
                 return OrderOutcome {
                     paths,
+                    order: round.order,
                     expansions,
                     rounds,
                 }
@@ -340,13 +381,12 @@ pub fn plan(
     let mut rng = SplitMix64::new(settings.seed);
     let mut order = initial_order.to_vec();
     let mut best = plan_in_order(instance, &order, settings, workspace);
-    let mut best_order = order.clone();
     let mut expansions = best.expansions;
     let mut orders_tried = 1;
     let n = instance.tasks.len();
     while orders_tried <= settings.restarts && best.solved_count() < n && keep_going() {
         let (mut failed, mut rest): (Vec<usize>, Vec<usize>) =
-            best_order.iter().partition(|&&a| best.paths[a].is_none());
+            best.order.iter().partition(|&&a| best.paths[a].is_none());
         rng.shuffle(&mut failed);
         rng.shuffle(&mut rest);
         order.clear();
@@ -359,7 +399,6 @@ pub fn plan(
             > (best.solved_count(), std::cmp::Reverse(best.soc()));
         if better {
             best = outcome;
-            best_order = order.clone();
         }
     }
     let solved = best.paths.iter().map(Option::is_some).collect();
@@ -372,7 +411,7 @@ pub fn plan(
     Solution {
         paths,
         solved,
-        order: best_order,
+        order: best.order,
         expansions,
         orders_tried,
     }
@@ -417,7 +456,7 @@ mod tests {
             &instance,
             &[0, 1],
             &PlanSettings::default(),
-            &mut DistanceCache::new(),
+            &mut Workspace::new(),
         );
         assert!(out.paths[0].is_none());
         assert_eq!(out.paths[1].as_ref().map(|p| p.len() - 1), Some(16));

@@ -91,13 +91,14 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
     }];
     scratch.begin(grid.len());
     *scratch.slot(start, start_interval, table.intervals(start).len()) = 0;
-    // Ordered by f, then deeper first (larger g), then first pushed, for determinism.
-    let mut open: BinaryHeap<Reverse<(u32, Reverse<u32>, u32, u32)>> = BinaryHeap::new();
-    open.push(Reverse((h_start, Reverse(0), 0, 0)));
-    let mut pushed = 1u32;
+    // Ordered by f, then deeper first (larger g), then first pushed (node indices grow with
+    // every push), packed into one integer compare.
+    let order_key = |f: u32, g: u32| ((f as u64) << 32) | (u32::MAX - g) as u64;
+    let mut open: BinaryHeap<Reverse<(u64, u32)>> = BinaryHeap::new();
+    open.push(Reverse((order_key(h_start, 0), 0)));
 
-    while let Some(Reverse((_, Reverse(arrival), _, index))) = open.pop() {
-        let cell = nodes[index as usize].cell;
+    while let Some(Reverse((_, index))) = open.pop() {
+        let Node { cell, arrival, .. } = nodes[index as usize];
         let Some((interval_index, interval)) = table.interval_at(cell, arrival) else {
             continue;
         };
@@ -127,14 +128,15 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
                 if iv.start > interval.end.saturating_add(1) {
                     break;
                 }
-                let mut t = iv.start.max(arrival + 1);
-                while t <= iv.end
-                    && t - 1 <= interval.end
-                    && table.is_swap_blocked(cell, next, t - 1)
-                {
-                    t += 1;
-                }
+                let t = iv.start.max(arrival + 1);
                 if t > iv.end || t - 1 > interval.end {
+                    continue;
+                }
+                // A swap needs the other robot to enter `cell` at step t, which can only
+                // happen right after `cell`'s interval ends; leaving then is the only chance
+                // (waiting longer would overstay the interval), so a blocked swap rules this
+                // successor out.
+                if t - 1 == interval.end && table.is_swap_blocked(cell, next, t - 1) {
                     continue;
                 }
                 let slot = scratch.slot(next, j, list.len());
@@ -148,12 +150,9 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
                     parent: index,
                 });
                 open.push(Reverse((
-                    t.saturating_add(h),
-                    Reverse(t),
-                    pushed,
+                    order_key(t.saturating_add(h), t),
                     (nodes.len() - 1) as u32,
                 )));
-                pushed += 1;
             }
         }
     }

@@ -1,0 +1,152 @@
+//! Both single-robot planners on the same tiny hand-made maps, with the exact paths expected.
+//! Each case runs SIPP and space-time A* and asserts they agree.
+
+use crate::map::{parse_map, Cell, CellIndex, DistanceTable, Grid};
+
+use super::{search, Planner, ReservationTable, SearchProblem, Separation, Workspace};
+
+fn grid(rows: &[&str]) -> Grid {
+    let text = format!(
+        "type octile\nheight {}\nwidth {}\nmap\n{}\n",
+        rows.len(),
+        rows[0].len(),
+        rows.join("\n")
+    );
+    parse_map(&text, "test.map").unwrap()
+}
+
+fn cells(grid: &Grid, xy: &[(u32, u32)]) -> Vec<CellIndex> {
+    xy.iter()
+        .map(|&(x, y)| grid.index(Cell::new(x, y)))
+        .collect()
+}
+
+/// Plans from `start` to `goal` around `higher` with both planners; asserts they agree on the
+/// cost and returns SIPP's path as (x, y) pairs.
+fn plan_both(
+    grid: &Grid,
+    separation: Separation,
+    higher: &[Vec<(u32, u32)>],
+    start: (u32, u32),
+    goal: (u32, u32),
+) -> Option<Vec<(u32, u32)>> {
+    let mut table = ReservationTable::new(grid, separation);
+    for p in higher {
+        table.reserve_path(&cells(grid, p));
+    }
+    let goal_index = grid.index(Cell::new(goal.0, goal.1));
+    let distance = DistanceTable::new(grid, goal_index);
+    let problem = SearchProblem {
+        grid,
+        table: &table,
+        start: grid.index(Cell::new(start.0, start.1)),
+        goal: goal_index,
+        distance: &distance,
+        avoid: None,
+    };
+    let mut workspace = Workspace::new();
+    let sipp = search(Planner::Sipp, &problem, &mut workspace).path;
+    let astar = search(Planner::Astar, &problem, &mut workspace).path;
+    assert_eq!(
+        sipp.as_ref().map(Vec::len),
+        astar.as_ref().map(Vec::len),
+        "SIPP and A* disagree on the cost"
+    );
+    sipp.map(|p| {
+        p.iter()
+            .map(|&i| {
+                let c = grid.cell(i);
+                (c.x, c.y)
+            })
+            .collect()
+    })
+}
+
+#[test]
+fn free_corridor_is_the_straight_line() {
+    let g = grid(&["....."]);
+    let path = plan_both(&g, Separation::VertexEdge, &[], (0, 0), (4, 0));
+    assert_eq!(path, Some(vec![(0, 0), (1, 0), (2, 0), (3, 0), (4, 0)]));
+}
+
+#[test]
+fn waits_at_a_junction_for_a_higher_robot_to_pass() {
+    // The higher robot crosses the junction (1,1) at step 1; the lower robot waits one step.
+    let g = grid(&["@.@", "..."]);
+    let higher = vec![vec![(0, 1), (1, 1), (2, 1)]];
+    let path = plan_both(&g, Separation::VertexEdge, &higher, (1, 0), (0, 1));
+    assert_eq!(path, Some(vec![(1, 0), (1, 0), (1, 1), (0, 1)]));
+}
+
+#[test]
+fn swap_is_forbidden_so_the_lower_robot_ducks_into_the_pocket() {
+    // Swapping back through (2,0) would be as short; only the pocket (1,1) avoids the swap.
+    let g = grid(&["....", "@.@@"]);
+    let higher = vec![vec![(0, 0), (1, 0), (2, 0), (3, 0)]];
+    let path = plan_both(&g, Separation::VertexEdge, &higher, (1, 0), (0, 0));
+    assert_eq!(path, Some(vec![(1, 0), (1, 1), (1, 0), (0, 0)]));
+}
+
+#[test]
+fn goal_crossed_later_by_a_higher_robot_is_reached_after_it() {
+    // The higher robot passes the lower robot's goal (2,0) at step 2 and parks at (4,0); the
+    // swap rule and the wall leave arrival at step 5 as the earliest for good.
+    let g = grid(&[".....", "..@.."]);
+    let higher = vec![vec![(0, 0), (1, 0), (2, 0), (3, 0), (4, 0)]];
+    let path = plan_both(&g, Separation::VertexEdge, &higher, (3, 1), (2, 0)).unwrap();
+    assert_eq!(path.len() - 1, 5, "{path:?}");
+    assert_eq!(*path.last().unwrap(), (2, 0));
+}
+
+#[test]
+fn parked_robot_in_a_corridor_means_no_path() {
+    let g = grid(&["....."]);
+    let higher = vec![vec![(2, 0)]];
+    assert_eq!(
+        plan_both(&g, Separation::VertexEdge, &higher, (0, 0), (4, 0)),
+        None
+    );
+}
+
+#[test]
+fn goal_taken_for_ever_means_no_path_in_bounded_time() {
+    // The higher robot parks on the lower robot's goal: the original scheme searched for
+    // ever here.
+    let g = grid(&["...", "..."]);
+    let higher = vec![vec![(0, 0), (1, 0), (2, 0)]];
+    assert_eq!(
+        plan_both(&g, Separation::VertexEdge, &higher, (0, 1), (2, 0)),
+        None
+    );
+}
+
+#[test]
+fn walled_goal_means_no_path() {
+    let g = grid(&["..@.", "..@."]);
+    assert_eq!(
+        plan_both(&g, Separation::VertexEdge, &[], (0, 0), (3, 1)),
+        None
+    );
+}
+
+#[test]
+fn seed_separation_makes_a_follower_keep_one_cell_free() {
+    let g = grid(&["......"]);
+    let higher = vec![vec![(1, 0), (2, 0), (3, 0), (4, 0), (5, 0)]];
+    let vertex = plan_both(&g, Separation::VertexEdge, &higher, (0, 0), (3, 0));
+    assert_eq!(vertex, Some(vec![(0, 0), (1, 0), (2, 0), (3, 0)]));
+    let seed = plan_both(&g, Separation::Seed, &higher, (0, 0), (3, 0));
+    assert_eq!(seed, Some(vec![(0, 0), (0, 0), (1, 0), (2, 0), (3, 0)]));
+}
+
+#[test]
+fn seed_separation_forbids_a_goal_next_to_a_parked_robot() {
+    let g = grid(&["......"]);
+    let higher = vec![vec![(5, 0)]];
+    let vertex = plan_both(&g, Separation::VertexEdge, &higher, (0, 0), (4, 0));
+    assert_eq!(vertex.map(|p| p.len() - 1), Some(4));
+    assert_eq!(
+        plan_both(&g, Separation::Seed, &higher, (0, 0), (4, 0)),
+        None
+    );
+}

@@ -1,0 +1,141 @@
+//! Property tests of the planning core on random small maps: SIPP and space-time A* agree on
+//! every robot's cost, every prioritized plan passes the independent checker (both separation
+//! rules, with and without RPP, with restarts), and planning is deterministic.
+
+use fleet::map::{Cell, DistanceTable, Grid, Task, UNREACHABLE};
+use fleet::plan::{
+    check_solution, plan, plan_robot, reservations_for, Instance, PlanSettings, Planner, Round,
+    Separation, Workspace,
+};
+use proptest::prelude::*;
+
+/// A random grid with distinct free starts and goals for up to `max_agents` robots.
+fn instance_strategy(max_agents: usize) -> impl Strategy<Value = (Grid, Vec<Task>)> {
+    (3u32..10, 3u32..10, 0u32..35, any::<u64>(), 1..=max_agents).prop_map(
+        move |(w, h, wall_percent, seed, agents)| {
+            let mut state = seed | 1;
+            let mut next = move || {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                state
+            };
+            let free: Vec<bool> = (0..w * h)
+                .map(|_| next() % 100 >= wall_percent as u64)
+                .collect();
+            let grid = Grid::from_free(w, h, free);
+            let mut cells: Vec<Cell> = (0..h)
+                .flat_map(|y| (0..w).map(move |x| Cell::new(x, y)))
+                .filter(|&c| grid.is_free(c))
+                .collect();
+            // Shuffle, then take starts from the front and goals from a second shuffle.
+            let mut shuffle = |v: &mut Vec<Cell>| {
+                for i in (1..v.len()).rev() {
+                    let j = (next() % (i as u64 + 1)) as usize;
+                    v.swap(i, j);
+                }
+            };
+            shuffle(&mut cells);
+            let starts = cells.clone();
+            shuffle(&mut cells);
+            let n = agents.min(starts.len());
+            let tasks = (0..n)
+                .map(|i| Task {
+                    start: starts[i],
+                    goal: cells[i],
+                })
+                .collect();
+            (grid, tasks)
+        },
+    )
+}
+
+fn settings(planner: Planner, separation: Separation, rpp: bool) -> PlanSettings {
+    PlanSettings {
+        planner,
+        separation,
+        rpp,
+        ..PlanSettings::default()
+    }
+}
+
+fn run(grid: &Grid, tasks: &[Task], s: &PlanSettings) -> fleet::plan::Solution {
+    let instance = Instance::new(grid, tasks);
+    let order: Vec<usize> = (0..tasks.len()).collect();
+    plan(&instance, s, &order, &mut Workspace::new(), &mut || true)
+}
+
+fn cells_of(grid: &Grid, paths: &[Vec<u32>]) -> Vec<Vec<Cell>> {
+    paths
+        .iter()
+        .map(|p| p.iter().map(|&i| grid.cell(i)).collect())
+        .collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    #[test]
+    fn sipp_and_astar_agree_on_every_robots_cost(
+        (grid, tasks) in instance_strategy(6),
+        seed_rule in any::<bool>(),
+    ) {
+        let separation = if seed_rule { Separation::Seed } else { Separation::VertexEdge };
+        let s = settings(Planner::Sipp, separation, false);
+        let instance = Instance::new(&grid, &tasks);
+        let order: Vec<usize> = (0..tasks.len()).collect();
+        let round = Round::first(&order, tasks.len());
+        let mut workspace = Workspace::new();
+        let mut above: Vec<(usize, Option<Vec<u32>>)> = Vec::new();
+        for &robot in &order {
+            let table = reservations_for(
+                &instance,
+                &s,
+                &round,
+                above.iter().map(|(a, p)| (*a, p.as_deref())),
+            );
+            let sipp = plan_robot(&instance, &s, &table, None, robot, &mut workspace);
+            let astar_settings = settings(Planner::Astar, separation, false);
+            let astar = plan_robot(&instance, &astar_settings, &table, None, robot, &mut workspace);
+            prop_assert_eq!(
+                sipp.path.as_ref().map(Vec::len),
+                astar.path.as_ref().map(Vec::len),
+                "robot {} of {:?}", robot + 1, tasks
+            );
+            if let Some(p) = &sipp.path {
+                let d = DistanceTable::new(&grid, grid.index(tasks[robot].goal))
+                    .get(grid.index(tasks[robot].start));
+                prop_assert!(d != UNREACHABLE && p.len() - 1 >= d as usize);
+            }
+            above.push((robot, sipp.path));
+        }
+    }
+
+    #[test]
+    fn every_plan_passes_the_checker(
+        (grid, tasks) in instance_strategy(8),
+        astar in any::<bool>(),
+        seed_rule in any::<bool>(),
+        rpp in any::<bool>(),
+        restarts in 0u32..3,
+    ) {
+        let planner = if astar { Planner::Astar } else { Planner::Sipp };
+        let separation = if seed_rule { Separation::Seed } else { Separation::VertexEdge };
+        let s = PlanSettings { restarts, seed: 7, ..settings(planner, separation, rpp) };
+        let solution = run(&grid, &tasks, &s);
+        let paths = cells_of(&grid, &solution.paths);
+        let violations = check_solution(&grid, &tasks, &paths, &solution.solved, separation);
+        prop_assert!(violations.is_empty(), "{:?} on {:?}", violations, tasks);
+        for (i, solved) in solution.solved.iter().enumerate() {
+            if !solved {
+                prop_assert_eq!(&paths[i], &vec![tasks[i].start]);
+            }
+        }
+    }
+
+    #[test]
+    fn planning_is_deterministic((grid, tasks) in instance_strategy(8), restarts in 0u32..4) {
+        let s = PlanSettings { restarts, seed: 3, ..PlanSettings::default() };
+        prop_assert_eq!(run(&grid, &tasks, &s), run(&grid, &tasks, &s));
+    }
+}
