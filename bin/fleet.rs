@@ -24,6 +24,8 @@ enum Command {
     Validate(cli::validate::ValidateArgs),
     /// Run the planner benchmark suite and print the README table.
     Bench(cli::bench::BenchArgs),
+    /// Draw a solution or a run trace: map or space-time figure (SVG/PNG), HTML replay.
+    Render(cli::render::RenderArgs),
 }
 
 fn run(cli: Cli) -> Result<u8, CliError> {
@@ -31,6 +33,7 @@ fn run(cli: Cli) -> Result<u8, CliError> {
         Command::Plan(args) => cli::plan::run(&args),
         Command::Validate(args) => cli::validate::run(&args),
         Command::Bench(args) => cli::bench::run(&args),
+        Command::Render(args) => cli::render::run(&args),
     }
 }
 

@@ -8,14 +8,20 @@
 //!
 //! - [`map`]: grids, MovingAI `.map`/`.scen` files, fleet's TOML scenarios, BFS distances.
 //! - [`plan`]: reservation table, SIPP, space-time A*, prioritized planning, the checker.
+//! - [`control`]: differential-drive kinematics, the heading PID and the waypoint tracker.
+//! - [`sim`]: the simulated world (bodies, walls, scripted obstacles), collisions, the trace.
 //! - [`solution`]: the solution file (JSON contract and Kei18's result.txt).
 //! - [`trace`]: the run trace the simulator records and figures and replays read.
+//! - [`render`]: map and space-time figures (SVG, PNG) and the self-contained HTML replay.
 //! - [`cli`]: the `fleet` subcommands, each a function from parsed arguments to an exit code.
 //!
 //! Layers only import downward: `cli` → `solution` → `plan` → `map`.
 
 pub mod cli;
+pub mod control;
 pub mod map;
 pub mod plan;
+pub mod render;
+pub mod sim;
 pub mod solution;
 pub mod trace;

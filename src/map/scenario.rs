@@ -81,10 +81,13 @@ pub struct ControllerGains {
 
 impl Default for ControllerGains {
     fn default() -> Self {
+        // Tuned on the kinematic body (src/control tests): with no inertia to damp, a
+        // derivative term only slows the turn, so Kd stays small; Kp·dt = 0.5 at 20 Hz
+        // stays stable (lightly damped) with a tick of pose delay.
         Self {
-            kp: 6.0,
+            kp: 10.0,
             ki: 0.0,
-            kd: 0.3,
+            kd: 0.05,
             control_hz: 20.0,
         }
     }

@@ -106,7 +106,7 @@ impl Oblique {
         let cell_px = floor_px / (w + h * depth_unit[0]);
         let horizon = if horizon > 0.0 { horizon } else { 1.0 };
         let time_px = time_px_total / horizon;
-        let [_, top, _, left] = margin_px;
+        let [top, _, _, left] = margin_px;
         let rise = -h * depth_unit[1] * cell_px + horizon * time_px;
         Self {
             cell_px,
@@ -216,8 +216,7 @@ impl PathData {
 pub(crate) fn corners_only(points: &[[f64; 3]]) -> Vec<[f64; 3]> {
     let mut kept: Vec<[f64; 3]> = Vec::with_capacity(points.len());
     for (i, &p) in points.iter().enumerate() {
-        if let (Some(prev), Some(next)) = (i.checked_sub(1).map(|j| points[j]), points.get(i + 1))
-        {
+        if let (Some(prev), Some(next)) = (i.checked_sub(1).map(|j| points[j]), points.get(i + 1)) {
             let a = [p[0] - prev[0], p[1] - prev[1], p[2] - prev[2]];
             let b = [next[0] - p[0], next[1] - p[1], next[2] - p[2]];
             if a == b {
@@ -246,7 +245,10 @@ mod tests {
     #[test]
     fn cell_size_is_clamped_for_tiny_and_huge_maps() {
         assert_eq!(MapFrame::fit(3, 3, 800.0, [0.0, 0.0]).cell_px, MAX_CELL_PX);
-        assert_eq!(MapFrame::fit(1000, 10, 800.0, [0.0, 0.0]).cell_px, MIN_CELL_PX);
+        assert_eq!(
+            MapFrame::fit(1000, 10, 800.0, [0.0, 0.0]).cell_px,
+            MIN_CELL_PX
+        );
     }
 
     fn oblique() -> Oblique {

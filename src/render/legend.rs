@@ -4,7 +4,7 @@
 //! colour bar from robot 1 to robot N and a count instead, because 400 labels cannot be
 //! read and only blur the figure.
 
-use svg::node::element::{Circle, Definitions, Group, Line, LinearGradient, Rect, Stop, Text};
+use svg::node::element::{Circle, Definitions, Group, Line, LinearGradient, Rectangle, Stop, Text};
 
 use super::geometry::px;
 use super::palette::{colour_bar_stop, robot_colour};
@@ -18,7 +18,10 @@ pub const STUCK_COLOUR: &str = "#ff1a1a";
 
 const ROW_PX: f64 = 18.0;
 const SWATCH_PX: f64 = 26.0;
-const WIDTH_PX: f64 = 210.0;
+/// Room for a label of this many characters at the legend's 12 px font (DejaVu Sans
+/// averages under 7 px a character).
+const CHAR_PX: f64 = 7.0;
+const MIN_WIDTH_PX: f64 = 150.0;
 const GRADIENT_ID: &str = "robot-hues";
 
 /// A laid-out legend: its group and the box it takes.
@@ -45,11 +48,13 @@ fn detail(scene: &Scene, index: usize) -> String {
 /// The legend with its top-left corner at `origin`; `driven` adds the key for driven paths.
 pub fn legend(scene: &Scene, origin: [f64; 2], driven: bool) -> Legend {
     let count = scene.robots.len();
-    let mut group = Group::new()
-        .set("class", "legend")
-        .set("transform", format!("translate({} {})", px(origin[0]), px(origin[1])));
+    let mut group = Group::new().set("class", "legend").set(
+        "transform",
+        format!("translate({} {})", px(origin[0]), px(origin[1])),
+    );
     let mut y = 0.0;
     let mut defs = None;
+    let mut widest_label = 28;
     if count <= MAX_LEGEND_ENTRIES {
         for (index, robot) in scene.robots.iter().enumerate() {
             let colour = robot_colour(index, count);
@@ -58,12 +63,22 @@ pub fn legend(scene: &Scene, origin: [f64; 2], driven: bool) -> Legend {
                 .set("data-robot", robot.id)
                 .add(swatch_line(&colour, y + ROW_PX / 2.0, 2.5, None));
             if driven {
-                entry = entry.add(swatch_line(&colour, y + ROW_PX / 2.0 + 5.0, 1.2, Some("3 2")));
+                entry = entry.add(swatch_line(
+                    &colour,
+                    y + ROW_PX / 2.0 + 5.0,
+                    1.2,
+                    Some("3 2"),
+                ));
             }
             if robot.stuck {
-                entry = entry.add(stuck_mark([SWATCH_PX / 2.0, y + ROW_PX / 2.0], 6.0, robot.id));
+                entry = entry.add(stuck_mark(
+                    [SWATCH_PX / 2.0, y + ROW_PX / 2.0],
+                    6.0,
+                    robot.id,
+                ));
             }
             let label = format!("robot {} · {}", robot.id, detail(scene, index));
+            widest_label = widest_label.max(label.chars().count());
             entry = entry.add(label_at([SWATCH_PX + 8.0, y + ROW_PX / 2.0 + 4.0], &label));
             group = group.add(entry);
             y += ROW_PX;
@@ -94,7 +109,7 @@ pub fn legend(scene: &Scene, origin: [f64; 2], driven: bool) -> Legend {
         let bar = Group::new()
             .set("class", "colour-bar")
             .add(
-                Rect::new()
+                Rectangle::new()
                     .set("x", 0)
                     .set("y", 22)
                     .set("width", 14)
@@ -113,7 +128,7 @@ pub fn legend(scene: &Scene, origin: [f64; 2], driven: bool) -> Legend {
     }
     y += 6.0;
     let mut key = Group::new().set("class", "legend-key");
-    let mut key_row = |key: Group, mark: Group, text: &str, y: &mut f64| {
+    let key_row = |key: Group, mark: Group, text: &str, y: &mut f64| {
         let row = key
             .add(mark)
             .add(label_at([SWATCH_PX + 8.0, *y + ROW_PX / 2.0 + 4.0], text));
@@ -158,7 +173,10 @@ pub fn legend(scene: &Scene, origin: [f64; 2], driven: bool) -> Legend {
     group = group.add(key);
     Legend {
         group,
-        size_px: [WIDTH_PX, y],
+        size_px: [
+            (SWATCH_PX + 8.0 + CHAR_PX * widest_label as f64).max(MIN_WIDTH_PX),
+            y,
+        ],
         defs,
     }
 }
@@ -204,8 +222,8 @@ pub fn goal_mark(
     colour: &str,
     width: f64,
     robot: Option<usize>,
-) -> Rect {
-    let rect = Rect::new()
+) -> Rectangle {
+    let rect = Rectangle::new()
         .set("class", "goal")
         .set("x", px(centre[0] - half))
         .set("y", px(centre[1] - half))

@@ -6,7 +6,7 @@
 //! and escapes text, which is all a figure needs; path data is formatted here
 //! ([`PathData`]) with two decimals so that a 400-robot figure stays small.
 
-use svg::node::element::{Group, Path, Rect, Text, Title};
+use svg::node::element::{Group, Path, Rectangle, Text, Title};
 use svg::Document;
 
 use crate::map::Cell;
@@ -58,7 +58,7 @@ pub fn render_map_svg(scene: &Scene) -> String {
         .set("font-size", 12)
         .add(Title::new(scene.caption()))
         .add(
-            Rect::new()
+            Rectangle::new()
                 .set("width", "100%")
                 .set("height", "100%")
                 .set("fill", "#ffffff"),
@@ -108,7 +108,7 @@ fn floor_and_walls(scene: &Scene, frame: &MapFrame) -> Group {
         }
     }
     let mut group = Group::new().set("class", "map").add(
-        Rect::new()
+        Rectangle::new()
             .set("class", "floor")
             .set("x", px(x0))
             .set("y", px(y0))
@@ -146,7 +146,7 @@ fn floor_and_walls(scene: &Scene, frame: &MapFrame) -> Group {
         );
     }
     group.add(
-        Rect::new()
+        Rectangle::new()
             .set("class", "border")
             .set("x", px(x0))
             .set("y", px(y0))
@@ -225,7 +225,11 @@ fn driven_paths(scene: &Scene, frame: &MapFrame, strokes: &Strokes) -> Group {
         .set("stroke-width", px(strokes.driven_px))
         .set(
             "stroke-dasharray",
-            format!("{} {}", px(strokes.driven_px * 3.0), px(strokes.driven_px * 2.0)),
+            format!(
+                "{} {}",
+                px(strokes.driven_px * 3.0),
+                px(strokes.driven_px * 2.0)
+            ),
         );
     for (index, robot) in scene.robots.iter().enumerate() {
         if robot.driven_cells.is_empty() {
@@ -269,7 +273,12 @@ fn marks(scene: &Scene, frame: &MapFrame, strokes: &Strokes) -> Group {
             ));
         }
         let centre = frame.cell_centre_px(robot.start);
-        starts = starts.add(start_mark(centre, strokes.start_px, &colour, Some(robot.id)));
+        starts = starts.add(start_mark(
+            centre,
+            strokes.start_px,
+            &colour,
+            Some(robot.id),
+        ));
         if numbered {
             starts = starts.add(
                 Text::new(robot.id.to_string())
@@ -283,7 +292,8 @@ fn marks(scene: &Scene, frame: &MapFrame, strokes: &Strokes) -> Group {
             );
         }
         if robot.stuck {
-            let radius = (frame.cell_px * 0.42).max(3.0);
+            let fraction = if count <= 40 { 0.42 } else { 0.3 };
+            let radius = (frame.cell_px * fraction).max(3.0);
             stuck = stuck.add(stuck_mark(centre, radius, robot.id));
         }
     }

@@ -33,7 +33,7 @@ pub use map_svg::render_map_svg;
 pub use palette::robot_colour;
 pub use png::svg_to_png;
 pub use replay::render_replay_html;
-pub use scene::{Scene, SceneFrame, SceneRobot, TimeUnit};
+pub use scene::{grid_from_rows, Scene, SceneFrame, SceneRobot, TimeUnit};
 pub use space_time::render_space_time_svg;
 
 use crate::trace::Trace;
@@ -51,7 +51,9 @@ pub enum RenderError {
     },
     #[error("map row {row}, column {column}: unknown map character {ch:?} (free: ., blocked: @)")]
     UnknownCharacter { row: usize, column: usize, ch: char },
-    #[error("the map is {width}x{height} cells, more than a figure can show (at most 4096 a side)")]
+    #[error(
+        "the map is {width}x{height} cells, more than a figure can show (at most 4096 a side)"
+    )]
     MapTooLarge { width: usize, height: usize },
     #[error("there are no robots to draw")]
     NoRobots,
@@ -134,4 +136,39 @@ pub fn write_run_figures(trace: &Trace, dir: &Path) -> Result<Vec<PathBuf>, Rend
         written.push(path);
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_figures_are_written_into_a_new_directory() {
+        let dir = std::env::temp_dir().join(format!("fleet-run-figures-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let written = write_run_figures(&scene::tests::small_trace(), &dir.join("run")).unwrap();
+        let names: Vec<String> = written
+            .iter()
+            .filter_map(|p| p.file_name()?.to_str().map(str::to_string))
+            .collect();
+        assert_eq!(names, RUN_FIGURE_FILES);
+        for path in &written {
+            assert!(
+                std::fs::metadata(path).unwrap().len() > 500,
+                "{}",
+                path.display()
+            );
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_broken_trace_writes_nothing() {
+        let dir = std::env::temp_dir().join(format!("fleet-run-broken-{}", std::process::id()));
+        let mut trace = scene::tests::small_trace();
+        trace.grid_rows.clear();
+        let err = write_run_figures(&trace, &dir).unwrap_err();
+        assert!(err.is_bad_input());
+        assert!(!dir.exists());
+    }
 }

@@ -87,7 +87,8 @@ mod tests {
         assert_eq!(robot_colour(0, 3), "#bb1b1b");
         let colours: Vec<String> = (0..400).map(|i| robot_colour(i, 400)).collect();
         assert!(colours.iter().all(|c| c.len() == 7 && c.starts_with('#')));
-        let few: std::collections::BTreeSet<String> = (0..12).map(|i| robot_colour(i, 12)).collect();
+        let few: std::collections::BTreeSet<String> =
+            (0..12).map(|i| robot_colour(i, 12)).collect();
         assert_eq!(few.len(), 12);
     }
 

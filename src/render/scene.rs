@@ -82,7 +82,11 @@ pub struct SceneFrame {
     pub waiting: Vec<bool>,
 }
 
-/// Everything a figure draws.
+/// Everything a figure draws. [`Scene::from_solution`] and [`Scene::from_trace`] check their
+/// input and guarantee what the figures rely on: every plan has a cell, every cell lies on
+/// the grid, every frame has one pose and one waiting flag per robot. A scene built by hand
+/// must keep the same promises; the figures do not panic on a broken one, but may leave a
+/// robot out or draw it at the origin.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scene {
     pub name: String,
@@ -191,7 +195,10 @@ impl Scene {
         let mut robots = Vec::with_capacity(count);
         for (index, robot) in trace.robots.iter().enumerate() {
             if robot.id != index + 1 {
-                return Err(RenderError::RobotIds { index, id: robot.id });
+                return Err(RenderError::RobotIds {
+                    index,
+                    id: robot.id,
+                });
             }
             let start = Cell::new(robot.start[0], robot.start[1]);
             let goal = Cell::new(robot.goal[0], robot.goal[1]);
@@ -315,7 +322,12 @@ fn check_size(grid: &Grid) -> Result<(), RenderError> {
     Ok(())
 }
 
-fn check_cell(grid: &Grid, robot: usize, what: &'static str, cell: Cell) -> Result<(), RenderError> {
+fn check_cell(
+    grid: &Grid,
+    robot: usize,
+    what: &'static str,
+    cell: Cell,
+) -> Result<(), RenderError> {
     if grid.contains(cell) {
         Ok(())
     } else {
@@ -390,8 +402,7 @@ fn scene_frames(trace: &Trace, count: usize) -> Result<Vec<SceneFrame>, RenderEr
                 found: frame.waiting.len(),
             });
         }
-        let finite = frame.t_s.is_finite()
-            && frame.poses.iter().flatten().all(|v| v.is_finite());
+        let finite = frame.t_s.is_finite() && frame.poses.iter().flatten().all(|v| v.is_finite());
         if !finite {
             return Err(RenderError::NotFinite { frame: index });
         }
@@ -418,15 +429,17 @@ fn scene_frames(trace: &Trace, count: usize) -> Result<Vec<SceneFrame>, RenderEr
 fn driven_path(frames: &[SceneFrame], index: usize) -> Vec<[f64; 2]> {
     let mut points: Vec<[f64; 2]> = Vec::new();
     for frame in frames {
-        let [x, y, _] = frame.poses_cells[index];
+        let Some(&[x, y, _]) = frame.poses_cells.get(index) else {
+            continue;
+        };
         match points.last() {
             Some(&[px, py]) if (x - px).hypot(y - py) < DRIVEN_MIN_STEP_CELLS => {}
             _ => points.push([x, y]),
         }
     }
-    if let (Some(frame), Some(last)) = (frames.last(), points.last_mut()) {
-        let [x, y, _] = frame.poses_cells[index];
-        if [x, y] != *last {
+    let final_pose = frames.last().and_then(|f| f.poses_cells.get(index));
+    if let (Some(&[x, y, _]), Some(&last)) = (final_pose, points.last()) {
+        if [x, y] != last {
             points.push([x, y]);
         }
     }
