@@ -226,7 +226,7 @@ pub fn parse_scen(
         let start = Cell::new(number(4, "start_x")?, number(5, "start_y")?);
         let goal = Cell::new(number(6, "goal_x")?, number(7, "goal_y")?);
         tasks.push(Task { start, goal });
-        check_task(grid, &tasks, origin, line)?;
+        check_task(grid, &tasks, origin, (line, line))?;
     }
     if tasks.len() < agents {
         return Err(MapError::NotEnoughAgents {
@@ -240,17 +240,18 @@ pub fn parse_scen(
 
 /// Checks the newest task of `tasks` against the grid and the tasks before it: start and goal
 /// on the map and free, and neither shared with an earlier robot (two robots cannot stand on
-/// one cell, and two cannot both stay on one goal forever).
+/// one cell, and two cannot both stay on one goal forever). `lines` are where the start and
+/// the goal are written.
 pub(crate) fn check_task(
     grid: &Grid,
     tasks: &[Task],
     origin: &str,
-    line: usize,
+    lines: (usize, usize),
 ) -> Result<(), MapError> {
     let Some((task, earlier)) = tasks.split_last() else {
         return Ok(());
     };
-    for (what, cell) in [("start", task.start), ("goal", task.goal)] {
+    for (what, cell, line) in [("start", task.start, lines.0), ("goal", task.goal, lines.1)] {
         if !grid.contains(cell) {
             return Err(MapError::OffMap {
                 path: origin.to_string(),
@@ -273,7 +274,7 @@ pub(crate) fn check_task(
     if let Some(other) = earlier.iter().position(|t| t.start == task.start) {
         return Err(MapError::SharedCell {
             path: origin.to_string(),
-            line,
+            line: lines.0,
             what: "start",
             cell: task.start,
             robot: tasks.len(),
@@ -283,7 +284,7 @@ pub(crate) fn check_task(
     if let Some(other) = earlier.iter().position(|t| t.goal == task.goal) {
         return Err(MapError::SharedCell {
             path: origin.to_string(),
-            line,
+            line: lines.1,
             what: "goal",
             cell: task.goal,
             robot: tasks.len(),

@@ -214,8 +214,8 @@ struct RawMap {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawRobot {
-    start: Spanned<[i64; 2]>,
-    goal: Spanned<[i64; 2]>,
+    start: Spanned<Vec<i64>>,
+    goal: Spanned<Vec<i64>>,
     priority: Option<Spanned<i64>>,
 }
 
@@ -268,7 +268,19 @@ pub fn parse_scenario(text: &str, origin: &str, dir: &Path) -> Result<Scenario, 
         (Some(rows), None) => (parse_rows(&rows, origin, &line_of)?, MapSource::Inline),
         (None, Some(file)) => {
             let path = dir.join(file.get_ref());
-            (super::read_map(&path)?, MapSource::File(path))
+            let grid = match super::read_map(&path) {
+                Ok(grid) => grid,
+                // Name the scenario line that points at the missing file; errors inside
+                // the map name the map's own line instead.
+                Err(MapError::Unreadable { source, .. }) => {
+                    return Err(error(
+                        file.span().start,
+                        format!("cannot read the map file {}: {source}", file.get_ref()),
+                    ))
+                }
+                Err(e) => return Err(e),
+            };
+            (grid, MapSource::File(path))
         }
         _ => {
             return Err(error(
@@ -285,8 +297,13 @@ pub fn parse_scenario(text: &str, origin: &str, dir: &Path) -> Result<Scenario, 
             "the scenario has no [[robots]]".to_string(),
         ));
     }
-    let to_cell = |v: &Spanned<[i64; 2]>, what: &str| -> Result<Cell, MapError> {
-        let [x, y] = *v.get_ref();
+    let to_cell = |v: &Spanned<Vec<i64>>, what: &str| -> Result<Cell, MapError> {
+        let &[x, y] = v.get_ref().as_slice() else {
+            return Err(error(
+                v.span().start,
+                format!("{what} must be [x, y], found {} numbers", v.get_ref().len()),
+            ));
+        };
         let fits = |c: i64| (0..=u32::MAX as i64).contains(&c);
         if fits(x) && fits(y) {
             Ok(Cell::new(x as u32, y as u32))
@@ -307,7 +324,12 @@ pub fn parse_scenario(text: &str, origin: &str, dir: &Path) -> Result<Scenario, 
         let start = to_cell(&r.start, "start")?;
         let goal = to_cell(&r.goal, "goal")?;
         tasks.push(Task { start, goal });
-        check_task(&grid, &tasks, origin, line_of(r.start.span().start))?;
+        check_task(
+            &grid,
+            &tasks,
+            origin,
+            (line_of(r.start.span().start), line_of(r.goal.span().start)),
+        )?;
         let priority = match &r.priority {
             None => (i + 1) as u32,
             Some(p) if (1..=u32::MAX as i64).contains(p.get_ref()) => *p.get_ref() as u32,

@@ -1,0 +1,375 @@
+//! `fleet plan` and `fleet validate` driven as a user drives them: the real binary, real
+//! files, exit codes and the one-line errors. Every plan a test makes is checked with
+//! `fleet validate`, the independent checker.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn fleet() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_fleet"))
+}
+
+fn repo(path: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
+}
+
+/// The MovingAI benchmark data beside the repository (../shared/benchmarks).
+fn benchmarks() -> PathBuf {
+    let dir = repo("../shared/benchmarks");
+    assert!(
+        dir.join("maps").is_dir(),
+        "the benchmark data is expected in {}",
+        dir.display()
+    );
+    dir
+}
+
+/// A fresh directory for one test's files.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("fleet-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run(cmd: &mut Command) -> Output {
+    cmd.output().expect("the fleet binary runs")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// Runs `fleet validate` on a solution and asserts it is valid.
+fn assert_valid(instance: &[&Path], solution: &Path, extra: &[&str]) {
+    let out = run(fleet()
+        .arg("validate")
+        .args(instance)
+        .arg(solution)
+        .args(extra));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "fleet validate rejected {}: {}",
+        solution.display(),
+        text(&out.stdout)
+    );
+    assert!(text(&out.stdout).starts_with("valid:"));
+}
+
+#[test]
+fn maze1_needs_a_wait_or_a_detour_and_passes_the_checker() {
+    let dir = scratch("maze1");
+    let out_file = dir.join("maze1.json");
+    let out = run(fleet()
+        .args(["plan", "configs/maze1.toml", "--out"])
+        .arg(&out_file)
+        .current_dir(repo(".")));
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let summary = text(&out.stdout);
+    assert!(summary.starts_with("solved 3/3"), "{summary}");
+    let solution = json(&out_file);
+    // Somebody's cost exceeds the lower bound: the routes cross.
+    assert!(solution["soc"].as_u64().unwrap() > solution["soc_lb"].as_u64().unwrap());
+    assert_valid(&[&repo("configs/maze1.toml")], &out_file, &[]);
+}
+
+#[test]
+fn maze2_robot_two_waits_then_follows_robot_one() {
+    let dir = scratch("maze2");
+    let out_file = dir.join("maze2.json");
+    let out = run(fleet()
+        .args(["plan", "configs/maze2.toml", "--out"])
+        .arg(&out_file)
+        .current_dir(repo(".")));
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let solution = json(&out_file);
+    let paths = solution["paths"].as_array().unwrap();
+    let (one, two) = (paths[0].as_array().unwrap(), paths[1].as_array().unwrap());
+    // Robot 2 waits on its start at step 1...
+    assert_eq!(two[0], two[1], "robot 2 should wait first: {two:?}");
+    // ...then, in the corridor (row 2, x 3..=8), is exactly where robot 1 was one step before.
+    let in_corridor = |c: &serde_json::Value| {
+        let x = c[0].as_u64().unwrap();
+        c[1] == 2 && (3..=8).contains(&x)
+    };
+    let mut followed = 0;
+    for (t, cell) in two.iter().enumerate().skip(1) {
+        if in_corridor(cell) {
+            assert_eq!(cell, &one[t - 1], "robot 2 follows robot 1 at step {t}");
+            followed += 1;
+        }
+    }
+    assert_eq!(followed, 6, "robot 2 goes through the whole corridor");
+    assert_valid(&[&repo("configs/maze2.toml")], &out_file, &[]);
+}
+
+#[test]
+fn blocked_goal_exits_3_and_reports_the_robot() {
+    let dir = scratch("blocked");
+    let out_file = dir.join("blocked.json");
+    let out = run(fleet()
+        .args(["plan", "configs/blocked.toml", "--out"])
+        .arg(&out_file)
+        .current_dir(repo(".")));
+    assert_eq!(out.status.code(), Some(3), "{}", text(&out.stderr));
+    let solution = json(&out_file);
+    assert_eq!(solution["unsolved"], serde_json::json!([1]));
+    assert_eq!(solution["solved"], 2);
+    assert_eq!(solution["paths"][0], serde_json::json!([[1, 3]]));
+    assert_valid(&[&repo("configs/blocked.toml")], &out_file, &[]);
+}
+
+#[test]
+fn movingai_instance_in_json_and_lacam_formats() {
+    let b = benchmarks();
+    let map = b.join("maps/random-32-32-10.map");
+    let scen = b.join("scen/random-32-32-10-random-1.scen");
+    let dir = scratch("movingai");
+    let out_json = dir.join("s.json");
+    let out = run(fleet()
+        .arg("plan")
+        .arg("--map")
+        .arg(&map)
+        .arg("--scen")
+        .arg(&scen)
+        .args(["--agents", "50", "--out"])
+        .arg(&out_json));
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let summary = text(&out.stdout);
+    for field in ["solved 50/50", "soc ", "soc/lb ", "makespan ", "time "] {
+        assert!(
+            summary.contains(field),
+            "summary lacks {field:?}: {summary}"
+        );
+    }
+    let solution = json(&out_json);
+    for key in [
+        "map",
+        "agents",
+        "solved",
+        "unsolved",
+        "soc",
+        "makespan",
+        "soc_lb",
+        "planning_ms",
+        "planner",
+        "paths",
+    ] {
+        assert!(solution.get(key).is_some(), "solution lacks {key}");
+    }
+    assert_eq!(solution["paths"].as_array().unwrap().len(), 50);
+    assert_valid(&[&map, &scen, Path::new("50")], &out_json, &[]);
+
+    let out_lacam = dir.join("result.txt");
+    let out = run(fleet()
+        .arg("plan")
+        .arg("--map")
+        .arg(&map)
+        .arg("--scen")
+        .arg(&scen)
+        .args(["--agents", "50", "--format", "lacam", "--out"])
+        .arg(&out_lacam));
+    assert_eq!(out.status.code(), Some(0));
+    let lacam = std::fs::read_to_string(&out_lacam).unwrap();
+    assert!(lacam.contains("agents=50\n"));
+    assert!(
+        lacam.contains("solution=\n0:(11,6),"),
+        "{}",
+        &lacam[..300.min(lacam.len())]
+    );
+    let steps = lacam.lines().skip_while(|l| *l != "solution=").count() - 1;
+    assert_eq!(steps as u64, solution["makespan"].as_u64().unwrap() + 1);
+}
+
+#[test]
+fn seed_separation_plans_pass_the_seed_checker() {
+    let b = benchmarks();
+    let map = b.join("maps/random-32-32-10.map");
+    let scen = b.join("scen/random-32-32-10-random-1.scen");
+    let dir = scratch("seed");
+    let out_json = dir.join("seed.json");
+    let out = run(fleet()
+        .arg("plan")
+        .arg("--map")
+        .arg(&map)
+        .arg("--scen")
+        .arg(&scen)
+        .args(["--agents", "40", "--separation", "seed", "--out"])
+        .arg(&out_json));
+    assert!(
+        matches!(out.status.code(), Some(0 | 3)),
+        "{}",
+        text(&out.stderr)
+    );
+    assert_valid(
+        &[&map, &scen, Path::new("40")],
+        &out_json,
+        &["--separation", "seed"],
+    );
+    // The same plan is also valid under the weaker vertex-edge rule.
+    assert_valid(
+        &[&map, &scen, Path::new("40")],
+        &out_json,
+        &["--separation", "vertex-edge"],
+    );
+}
+
+#[test]
+fn same_input_same_output_byte_for_byte() {
+    let b = benchmarks();
+    let map = b.join("maps/random-32-32-10.map");
+    let scen = b.join("scen/random-32-32-10-random-1.scen");
+    let dir = scratch("determinism");
+    let mut outputs = Vec::new();
+    for i in 0..2 {
+        let file = dir.join(format!("run{i}.json"));
+        let out = run(fleet()
+            .arg("plan")
+            .arg("--map")
+            .arg(&map)
+            .arg("--scen")
+            .arg(&scen)
+            .args(["--agents", "120", "--restarts", "3", "--seed", "5", "--out"])
+            .arg(&file));
+        assert!(matches!(out.status.code(), Some(0 | 3)));
+        // Everything but the measured planning time is identical.
+        let without_time: String = std::fs::read_to_string(&file)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.trim_start().starts_with("\"planning_ms\""))
+            .collect::<Vec<_>>()
+            .join("\n");
+        outputs.push(without_time);
+    }
+    assert_eq!(outputs[0], outputs[1]);
+}
+
+#[test]
+fn validate_rejects_a_collision_with_exit_1() {
+    let dir = scratch("collide");
+    let good = dir.join("good.json");
+    let out = run(fleet()
+        .args(["plan", "configs/maze2.toml", "--out"])
+        .arg(&good)
+        .current_dir(repo(".")));
+    assert_eq!(out.status.code(), Some(0));
+    // Make robot 2 skip its wait: it then runs into robot 1 at the corridor entrance.
+    let mut solution = json(&good);
+    let two = solution["paths"][1].as_array_mut().unwrap();
+    two.remove(1);
+    let soc = solution["soc"].as_u64().unwrap() - 1;
+    solution["soc"] = soc.into();
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, serde_json::to_string(&solution).unwrap()).unwrap();
+    let out = run(fleet()
+        .arg("validate")
+        .arg(repo("configs/maze2.toml"))
+        .arg(&bad));
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stdout));
+    let report = text(&out.stdout);
+    assert!(
+        report.contains("robots 1 and 2 are both on (2, 2) at step 1"),
+        "{report}"
+    );
+}
+
+#[test]
+fn unsolvable_instance_ends_quickly_with_exit_3() {
+    // The original scheme searched for ever when a goal was walled in; fleet's search is
+    // finite (this test would hang, not fail, if it were not).
+    let dir = scratch("walled");
+    let scenario = dir.join("walled.toml");
+    std::fs::write(
+        &scenario,
+        "[map]\nrows = \"\"\"\n.....@...\n.....@...\n.....@...\n\"\"\"\n\
+         [[robots]]\nstart = [0, 0]\ngoal = [8, 2]\n[[robots]]\nstart = [1, 0]\ngoal = [4, 2]\n",
+    )
+    .unwrap();
+    let out = run(fleet()
+        .arg("plan")
+        .arg(&scenario)
+        .args(["--planner", "astar"]));
+    assert_eq!(out.status.code(), Some(3), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).starts_with("solved 1/2"));
+}
+
+/// Every file in tests/bad-inputs is rejected with exit code 2 and one line that names the
+/// file (and the line, where there is one), and no panic.
+#[test]
+fn bad_inputs_get_one_clear_line_and_exit_2() {
+    let corpus = repo("tests/bad-inputs");
+    let cases = std::fs::read_to_string(corpus.join("cases.txt")).unwrap();
+    let mut count = 0;
+    let mut failures = Vec::new();
+    for line in cases
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+    {
+        let fields: Vec<&str> = line.splitn(3, " | ").collect();
+        let [file, kind, expected] = fields[..] else {
+            panic!("bad line in cases.txt: {line}");
+        };
+        let mut cmd = fleet();
+        cmd.arg("plan").current_dir(&corpus);
+        match kind {
+            "map" => {
+                cmd.args(["--map", file, "--scen", "good.scen", "--agents", "1"]);
+            }
+            "toml" => {
+                cmd.arg(file);
+            }
+            scen => {
+                let agents = scen.strip_prefix("scen:").expect("map, toml or scen:K");
+                cmd.args(["--map", "good.map", "--scen", file, "--agents", agents]);
+            }
+        }
+        let out = run(&mut cmd);
+        let stderr = text(&out.stderr);
+        let problem = if out.status.code() != Some(2) {
+            Some(format!("exit code {:?}", out.status.code()))
+        } else if stderr.lines().count() != 1 {
+            Some("not exactly one line".to_string())
+        } else if stderr.contains("panicked") {
+            Some("a panic".to_string())
+        } else if !stderr.contains(file) {
+            Some("the message does not name the file".to_string())
+        } else if !stderr.contains(expected) {
+            Some(format!("expected {expected:?}"))
+        } else {
+            None
+        };
+        if let Some(problem) = problem {
+            failures.push(format!("{file}: {problem}: {stderr}"));
+        }
+        count += 1;
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    assert!(count >= 50, "the corpus has only {count} cases");
+}
+
+#[test]
+fn bad_flags_exit_2() {
+    for args in [
+        vec!["plan"],
+        vec!["plan", "--map", "x.map"],
+        vec!["plan", "--planner", "dijkstra", "configs/maze1.toml"],
+        vec!["plan", "configs/maze1.toml", "--time-limit", "-1"],
+        vec!["plan", "configs/maze1.toml", "--agents", "3"],
+        vec!["validate", "configs/maze1.toml"],
+        vec!["validate", "a.map", "b.scen", "many", "s.json"],
+    ] {
+        let out = run(fleet().args(&args).current_dir(repo(".")));
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            text(&out.stderr)
+        );
+        assert!(!text(&out.stderr).contains("panicked"));
+    }
+}
