@@ -62,6 +62,13 @@ fn assert_valid(instance: &[&Path], solution: &Path, extra: &[&str]) {
 }
 
 #[test]
+fn no_scenario_plans_the_embedded_maze1() {
+    let out = run(fleet().arg("plan").current_dir(std::env::temp_dir()));
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).starts_with("solved 3/3"));
+}
+
+#[test]
 fn maze1_needs_a_wait_or_a_detour_and_passes_the_checker() {
     let dir = scratch("maze1");
     let out_file = dir.join("maze1.json");
@@ -355,7 +362,7 @@ fn bad_inputs_get_one_clear_line_and_exit_2() {
 #[test]
 fn bad_flags_exit_2() {
     for args in [
-        vec!["plan"],
+        vec!["plan", "--agents", "3"],
         vec!["plan", "--map", "x.map"],
         vec!["plan", "--planner", "dijkstra", "configs/maze1.toml"],
         vec!["plan", "configs/maze1.toml", "--time-limit", "-1"],

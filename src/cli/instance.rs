@@ -89,8 +89,8 @@ fn count_scen_agents(path: &Path) -> Result<usize, CliError> {
         .max(1))
 }
 
-/// Loads a TOML scenario when `scenario` is given, else the MovingAI pair; exactly one of the
-/// two must be named.
+/// Loads a TOML scenario when `scenario` is given, else the MovingAI pair, else the embedded
+/// default scenario (maze1).
 pub fn load_instance(
     scenario: Option<&Path>,
     map_path: Option<&Path>,
@@ -107,10 +107,14 @@ pub fn load_instance(
             Ok(LoadedInstance::from_scenario(map::read_scenario(path)?))
         }
         (None, Some(m), Some(s)) => LoadedInstance::from_movingai(m, s, agents),
-        (None, None, None) => Err(CliError::Usage(
-            "name a scenario file (.toml) or a MovingAI instance with --map M.map --scen S.scen"
-                .to_string(),
-        )),
+        (None, None, None) => {
+            if agents.is_some() {
+                return Err(CliError::Usage(
+                    "--agents goes with --map and --scen".to_string(),
+                ));
+            }
+            Ok(LoadedInstance::from_scenario(Scenario::default_scenario()))
+        }
         (Some(_), _, _) => Err(CliError::Usage(
             "give either a scenario file or --map and --scen, not both".to_string(),
         )),

@@ -90,6 +90,7 @@ impl PlanningArgs {
 #[derive(Debug, Clone, Args)]
 pub struct PlanArgs {
     /// A fleet scenario file (.toml); or name a MovingAI instance with --map and --scen.
+    /// Neither: the embedded default scenario, maze1.
     pub scenario: Option<PathBuf>,
     /// MovingAI .map file.
     #[arg(long)]

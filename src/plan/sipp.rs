@@ -18,6 +18,8 @@ use super::{SearchOutcome, SearchProblem};
 
 struct Node {
     cell: CellIndex,
+    /// Index of the safe interval of `cell` the node is in.
+    interval: u32,
     arrival: u32,
     parent: u32,
 }
@@ -86,6 +88,7 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
 
     let mut nodes: Vec<Node> = vec![Node {
         cell: start,
+        interval: start_interval as u32,
         arrival: 0,
         parent: NO_PARENT,
     }];
@@ -98,12 +101,15 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
     open.push(Reverse((order_key(h_start, 0), 0)));
 
     while let Some(Reverse((_, index))) = open.pop() {
-        let Node { cell, arrival, .. } = nodes[index as usize];
-        let Some((interval_index, interval)) = table.interval_at(cell, arrival) else {
-            continue;
-        };
-        let count = table.intervals(cell).len();
-        if *scratch.slot(cell, interval_index, count) < arrival {
+        let Node {
+            cell,
+            interval: interval_index,
+            arrival,
+            ..
+        } = nodes[index as usize];
+        let intervals = table.intervals(cell);
+        let interval = intervals[interval_index as usize];
+        if *scratch.slot(cell, interval_index as usize, intervals.len()) < arrival {
             continue; // a better arrival in this interval was expanded already
         }
         expansions += 1;
@@ -146,6 +152,7 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
                 *slot = t;
                 nodes.push(Node {
                     cell: next,
+                    interval: j as u32,
                     arrival: t,
                     parent: index,
                 });
