@@ -37,17 +37,41 @@ pub struct Grid {
     width: u32,
     height: u32,
     free: Vec<bool>,
+    /// Per cell its free 4-neighbours (up, down, left, right), [`NO_CELL`] where there is none:
+    /// every search asks for them at every step, so they are computed once.
+    adjacent: Vec<[CellIndex; 4]>,
 }
+
+const NO_CELL: CellIndex = CellIndex::MAX;
 
 impl Grid {
     /// Builds a grid from row-major passability flags. The caller guarantees
     /// `free.len() == width * height`.
     pub fn from_free(width: u32, height: u32, free: Vec<bool>) -> Self {
         assert_eq!(free.len(), (width as usize) * (height as usize));
+        let adjacent = (0..free.len() as CellIndex)
+            .map(|index| {
+                let (x, y) = (index % width, index / width);
+                let mut around = [NO_CELL; 4];
+                let candidates = [
+                    (y > 0).then(|| index - width),
+                    (y + 1 < height).then(|| index + width),
+                    (x > 0).then(|| index - 1),
+                    (x + 1 < width).then(|| index + 1),
+                ];
+                for (slot, c) in around.iter_mut().zip(candidates) {
+                    if let Some(c) = c.filter(|&c| free[c as usize]) {
+                        *slot = c;
+                    }
+                }
+                around
+            })
+            .collect();
         Self {
             width,
             height,
             free,
+            adjacent,
         }
     }
 
@@ -96,20 +120,11 @@ impl Grid {
 
     /// The free 4-neighbours of a cell, in the fixed order up, down, left, right (the study's
     /// action order), so that every search that uses it is deterministic.
+    #[inline]
     pub fn neighbours(&self, index: CellIndex) -> impl Iterator<Item = CellIndex> + '_ {
-        let x = index % self.width;
-        let y = index / self.width;
-        let w = self.width;
-        let candidates = [
-            (y > 0).then(|| index - w),
-            (y + 1 < self.height).then(|| index + w),
-            (x > 0).then(|| index - 1),
-            (x + 1 < self.width).then(|| index + 1),
-        ];
-        candidates
+        self.adjacent[index as usize]
             .into_iter()
-            .flatten()
-            .filter(move |n| self.free[*n as usize])
+            .filter(|&n| n != NO_CELL)
     }
 
     /// The map as text rows, `.` for free and `@` for blocked, as MovingAI writes them.
