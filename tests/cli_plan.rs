@@ -61,6 +61,25 @@ fn assert_valid(instance: &[&Path], solution: &Path, extra: &[&str]) {
     assert!(text(&out.stdout).starts_with("valid:"));
 }
 
+/// Plans `configs/NAME.toml`, checks the exit code and the solution with `fleet validate`,
+/// and returns the summary line and the solution.
+fn plan_config(name: &str, expected_exit: i32) -> (String, serde_json::Value) {
+    let out_file = scratch(name).join(format!("{name}.json"));
+    let config = format!("configs/{name}.toml");
+    let out = run(fleet()
+        .args(["plan", &config, "--out"])
+        .arg(&out_file)
+        .current_dir(repo(".")));
+    assert_eq!(
+        out.status.code(),
+        Some(expected_exit),
+        "{}",
+        text(&out.stderr)
+    );
+    assert_valid(&[&repo(&config)], &out_file, &[]);
+    (text(&out.stdout), json(&out_file))
+}
+
 #[test]
 fn no_scenario_plans_the_embedded_maze1() {
     let out = run(fleet().arg("plan").current_dir(std::env::temp_dir()));
@@ -70,31 +89,15 @@ fn no_scenario_plans_the_embedded_maze1() {
 
 #[test]
 fn maze1_needs_a_wait_or_a_detour_and_passes_the_checker() {
-    let dir = scratch("maze1");
-    let out_file = dir.join("maze1.json");
-    let out = run(fleet()
-        .args(["plan", "configs/maze1.toml", "--out"])
-        .arg(&out_file)
-        .current_dir(repo(".")));
-    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
-    let summary = text(&out.stdout);
+    let (summary, solution) = plan_config("maze1", 0);
     assert!(summary.starts_with("solved 3/3"), "{summary}");
-    let solution = json(&out_file);
     // Somebody's cost exceeds the lower bound: the routes cross.
     assert!(solution["soc"].as_u64().unwrap() > solution["soc_lb"].as_u64().unwrap());
-    assert_valid(&[&repo("configs/maze1.toml")], &out_file, &[]);
 }
 
 #[test]
 fn maze2_robot_two_waits_then_follows_robot_one() {
-    let dir = scratch("maze2");
-    let out_file = dir.join("maze2.json");
-    let out = run(fleet()
-        .args(["plan", "configs/maze2.toml", "--out"])
-        .arg(&out_file)
-        .current_dir(repo(".")));
-    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
-    let solution = json(&out_file);
+    let (_, solution) = plan_config("maze2", 0);
     let paths = solution["paths"].as_array().unwrap();
     let (one, two) = (paths[0].as_array().unwrap(), paths[1].as_array().unwrap());
     // Robot 2 waits on its start at step 1...
@@ -112,23 +115,14 @@ fn maze2_robot_two_waits_then_follows_robot_one() {
         }
     }
     assert_eq!(followed, 6, "robot 2 goes through the whole corridor");
-    assert_valid(&[&repo("configs/maze2.toml")], &out_file, &[]);
 }
 
 #[test]
 fn blocked_goal_exits_3_and_reports_the_robot() {
-    let dir = scratch("blocked");
-    let out_file = dir.join("blocked.json");
-    let out = run(fleet()
-        .args(["plan", "configs/blocked.toml", "--out"])
-        .arg(&out_file)
-        .current_dir(repo(".")));
-    assert_eq!(out.status.code(), Some(3), "{}", text(&out.stderr));
-    let solution = json(&out_file);
+    let (summary, solution) = plan_config("blocked", 3);
+    assert!(summary.starts_with("solved 2/3"), "{summary}");
     assert_eq!(solution["unsolved"], serde_json::json!([1]));
-    assert_eq!(solution["solved"], 2);
     assert_eq!(solution["paths"][0], serde_json::json!([[1, 3]]));
-    assert_valid(&[&repo("configs/blocked.toml")], &out_file, &[]);
 }
 
 #[test]

@@ -14,6 +14,8 @@ mod scenario;
 
 pub use distance::{DistanceCache, DistanceTable, UNREACHABLE};
 pub use grid::{Cell, CellIndex, Grid};
+#[cfg(test)]
+pub(crate) use movingai::test_grid;
 pub use movingai::{parse_map, parse_scen, read_map, read_scen};
 pub use scenario::{
     parse_scenario, read_scenario, BodyParams, ControllerGains, MapSource, RobotSpec, Scenario,

@@ -294,6 +294,18 @@ pub(crate) fn check_task(
     Ok(())
 }
 
+/// A grid from ASCII rows, for tests.
+#[cfg(test)]
+pub(crate) fn test_grid(rows: &[&str]) -> Grid {
+    let text = format!(
+        "type octile\nheight {}\nwidth {}\nmap\n{}\n",
+        rows.len(),
+        rows[0].len(),
+        rows.join("\n")
+    );
+    parse_map(&text, "test.map").expect("a valid test map")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -420,16 +420,10 @@ pub fn plan(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::{parse_map, Cell};
+    use crate::map::Cell;
 
     fn grid(rows: &[&str]) -> Grid {
-        let text = format!(
-            "type octile\nheight {}\nwidth {}\nmap\n{}\n",
-            rows.len(),
-            rows[0].len(),
-            rows.join("\n")
-        );
-        parse_map(&text, "test.map").unwrap()
+        crate::map::test_grid(rows)
     }
 
     fn task(s: (u32, u32), g: (u32, u32)) -> Task {

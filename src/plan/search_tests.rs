@@ -1,18 +1,12 @@
 //! Both single-robot planners on the same tiny hand-made maps, with the exact paths expected.
 //! Each case runs SIPP and space-time A* and asserts they agree.
 
-use crate::map::{parse_map, Cell, CellIndex, DistanceTable, Grid};
+use crate::map::{Cell, CellIndex, DistanceTable, Grid};
 
 use super::{search, Planner, ReservationTable, SearchProblem, Separation, Workspace};
 
 fn grid(rows: &[&str]) -> Grid {
-    let text = format!(
-        "type octile\nheight {}\nwidth {}\nmap\n{}\n",
-        rows.len(),
-        rows[0].len(),
-        rows.join("\n")
-    );
-    parse_map(&text, "test.map").unwrap()
+    crate::map::test_grid(rows)
 }
 
 fn cells(grid: &Grid, xy: &[(u32, u32)]) -> Vec<CellIndex> {
