@@ -26,6 +26,8 @@ enum Command {
     Bench(cli::bench::BenchArgs),
     /// Draw a solution or a run trace: map or space-time figure (SVG/PNG), HTML replay.
     Render(cli::render::RenderArgs),
+    /// Run the fleet: the simulator and one process per robot, until all arrive.
+    Up(cli::up::UpArgs),
 }
 
 fn run(cli: Cli) -> Result<u8, CliError> {
@@ -34,6 +36,7 @@ fn run(cli: Cli) -> Result<u8, CliError> {
         Command::Validate(args) => cli::validate::run(&args),
         Command::Bench(args) => cli::bench::run(&args),
         Command::Render(args) => cli::render::run(&args),
+        Command::Up(args) => cli::up::run(&args),
     }
 }
 

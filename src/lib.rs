@@ -10,6 +10,11 @@
 //! - [`plan`]: reservation table, SIPP, space-time A*, prioritized planning, the checker.
 //! - [`control`]: differential-drive kinematics, the heading PID and the waypoint tracker.
 //! - [`sim`]: the simulated world (bodies, walls, scripted obstacles), collisions, the trace.
+//! - [`protocol`]: the bytes on the bus: message types, service names and settings, validation.
+//! - [`bus`]: the iceoryx2 adapter (run namespace, ports, WaitSets, dead nodes); nothing else imports iceoryx2.
+//! - [`robot`]: the robot agent's state machine: reservations, planning, execution.
+//! - [`runtime`]: the `fleet-robot` and `fleet-sim` process loops (agent and world on the bus).
+//! - [`supervise`]: `fleet up`'s supervisor: spawning, watching, the summary.
 //! - [`solution`]: the solution file (JSON contract and Kei18's result.txt).
 //! - [`trace`]: the run trace the simulator records and figures and replays read.
 //! - [`render`]: map and space-time figures (SVG, PNG) and the self-contained HTML replay.
@@ -17,11 +22,16 @@
 //!
 //! Layers only import downward: `cli` → `solution` → `plan` → `map`.
 
+pub mod bus;
 pub mod cli;
 pub mod control;
 pub mod map;
 pub mod plan;
+pub mod protocol;
 pub mod render;
+pub mod robot;
+pub mod runtime;
 pub mod sim;
 pub mod solution;
+pub mod supervise;
 pub mod trace;

@@ -7,6 +7,7 @@ pub mod bench;
 mod instance;
 pub mod plan;
 pub mod render;
+pub mod up;
 pub mod validate;
 
 use std::path::PathBuf;

@@ -1,0 +1,53 @@
+//! `fleet-robot`: one robot of a run. Joins the run's bus, plans when the paths of every robot
+//! above it have arrived, publishes its own, and drives its body in `fleet-sim`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+use fleet::cli::plan::PlanningArgs;
+use fleet::runtime::robot::{run, RobotOptions};
+
+#[derive(Parser)]
+#[command(name = "fleet-robot", version, about = "One robot of a fleet run")]
+struct Args {
+    /// The run's name: every process of one run is started with the same one.
+    #[arg(long)]
+    run: String,
+    /// The scenario (.toml); without one, the embedded maze1.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// This robot's id (1-based, scenario order).
+    #[arg(long)]
+    id: usize,
+    /// Plan only once the simulator is up (for benchmarks that start all robots first).
+    #[arg(long)]
+    wait_for_sim: bool,
+    #[command(flatten)]
+    planning: PlanningArgs,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let args = Args::parse();
+    let options = RobotOptions {
+        run: args.run,
+        config: args.config,
+        id: args.id,
+        settings: args.planning.settings(),
+        wait_for_sim: args.wait_for_sim,
+    };
+    match run(&options) {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            eprintln!("fleet-robot {}: {e}", options.id);
+            ExitCode::from(e.exit_code())
+        }
+    }
+}

@@ -1,0 +1,194 @@
+//! The run namespace: every run has its own iceoryx2 prefix and root path, written into a
+//! config file under the run directory, which every process of the run loads first. Runs (and
+//! parallel tests) therefore never see each other's services, and a run's shared-memory files
+//! can be found and removed by their prefix.
+
+use std::path::{Path, PathBuf};
+
+use iceoryx2::config::Config;
+use iceoryx2::prelude::{FilePath, SemanticString};
+
+use super::BusError;
+
+/// Where the run directories live unless `FLEET_RUN_DIR` says otherwise.
+pub const DEFAULT_RUN_BASE: &str = "/tmp/fleet-runs";
+
+/// Where POSIX shared memory appears as files on Linux.
+const SHM_DIR: &str = "/dev/shm";
+
+/// One run's namespace on this host.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RunNamespace {
+    /// The run's name, as given to `--run`.
+    pub name: String,
+    /// `<base>/<name>/`: the config file, the iceoryx2 root path, and whatever the run writes.
+    pub dir: PathBuf,
+    /// Every shared-memory file of the run starts with it.
+    pub prefix: String,
+}
+
+impl RunNamespace {
+    /// The namespace of the run called `name`, under `FLEET_RUN_DIR` (or [`DEFAULT_RUN_BASE`]).
+    /// Every process started with the same name and base computes the same namespace, so no
+    /// process has to be first. Names are 1 to 64 of `A-Z a-z 0-9 _ -`.
+    pub fn for_run(name: &str) -> Result<Self, BusError> {
+        let base = std::env::var_os("FLEET_RUN_DIR")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| PathBuf::from(DEFAULT_RUN_BASE));
+        Self::in_base(&base, name)
+    }
+
+    pub fn in_base(base: &Path, name: &str) -> Result<Self, BusError> {
+        let valid = !name.is_empty()
+            && name.len() <= 64
+            && name
+                .bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+        if !valid {
+            return Err(BusError::BadRunName {
+                name: name.to_string(),
+            });
+        }
+        let dir = base.join(name);
+        // The prefix is short (iceoryx2 file names are limited) and depends on the directory,
+        // so that two bases with the same run name do not share memory either.
+        let prefix = format!("fl{:012x}_", fnv1a(dir.to_string_lossy().as_bytes()) >> 16);
+        Ok(Self {
+            name: name.to_string(),
+            dir,
+            prefix,
+        })
+    }
+
+    pub fn config_file(&self) -> PathBuf {
+        self.dir.join("iceoryx2.toml")
+    }
+
+    fn root_path(&self) -> PathBuf {
+        self.dir.join("iox2")
+    }
+
+    /// Writes the run's iceoryx2 config file (if it is not there yet) and makes it this
+    /// process's global iceoryx2 config. Must run before any node is created: iceoryx2 reads
+    /// its global config once, and an internal cleanup path uses only that one.
+    pub fn enter(&self) -> Result<Config, BusError> {
+        let file = self.config_file();
+        if !file.exists() {
+            self.write_config()?;
+        }
+        let path =
+            FilePath::new(file.to_string_lossy().as_bytes()).map_err(|e| BusError::Config {
+                path: file.clone(),
+                reason: format!("{e:?}"),
+            })?;
+        let config =
+            Config::setup_global_config_from_file(&path).map_err(|e| BusError::Config {
+                path: file.clone(),
+                reason: format!("{e:?}"),
+            })?;
+        if config.global.prefix.as_bytes() != self.prefix.as_bytes() {
+            return Err(BusError::Config {
+                path: file,
+                reason: "this process already uses another iceoryx2 config".to_string(),
+            });
+        }
+        Ok(config.clone())
+    }
+
+    /// A config for this namespace without touching the process's global config (for
+    /// in-process tests that open several namespaces).
+    pub fn config(&self) -> Result<Config, BusError> {
+        let mut config = Config::default();
+        config.global.prefix =
+            iceoryx2::prelude::FileName::new(self.prefix.as_bytes()).map_err(|e| {
+                BusError::Config {
+                    path: self.config_file(),
+                    reason: format!("{e:?}"),
+                }
+            })?;
+        let root = self.root_dir_string();
+        let root = iceoryx2::prelude::Path::new(root.as_bytes()).map_err(|e| BusError::Config {
+            path: self.config_file(),
+            reason: format!("{e:?}"),
+        })?;
+        config.global.set_root_path(&root);
+        Ok(config)
+    }
+
+    fn root_dir_string(&self) -> String {
+        format!("{}/", self.root_path().display())
+    }
+
+    fn write_config(&self) -> Result<(), BusError> {
+        let io = |source| BusError::RunDir {
+            path: self.dir.clone(),
+            source,
+        };
+        std::fs::create_dir_all(self.root_path()).map_err(io)?;
+        let text = format!(
+            "# iceoryx2 config of the fleet run `{}`, generated; every process of the run loads it.\n\
+             [global]\nprefix = \"{}\"\nroot-path = \"{}\"\n",
+            self.name,
+            self.prefix,
+            self.root_dir_string()
+        );
+        // Written to a private name and renamed, so that a process starting at the same moment
+        // never reads half a file.
+        let tmp = self
+            .dir
+            .join(format!(".iceoryx2.toml.{}", std::process::id()));
+        std::fs::write(&tmp, text).map_err(io)?;
+        std::fs::rename(&tmp, self.config_file()).map_err(io)
+    }
+
+    /// The run's files in /dev/shm.
+    pub fn shm_files(&self) -> Vec<PathBuf> {
+        let Ok(entries) = std::fs::read_dir(SHM_DIR) else {
+            return Vec::new();
+        };
+        entries
+            .flatten()
+            .filter(|e| {
+                e.file_name()
+                    .as_encoded_bytes()
+                    .starts_with(self.prefix.as_bytes())
+            })
+            .map(|e| e.path())
+            .collect()
+    }
+
+    /// Removes the run's shared-memory files and its directory. Call it only when no process
+    /// of the run is left. Returns how many shared-memory files were removed.
+    pub fn remove(&self) -> usize {
+        let files = self.shm_files();
+        let removed = files
+            .iter()
+            .filter(|f| std::fs::remove_file(f).is_ok())
+            .count();
+        let _ = std::fs::remove_dir_all(&self.dir);
+        removed
+    }
+}
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_checked_and_prefixes_differ() {
+        let base = Path::new("/tmp/x");
+        assert!(RunNamespace::in_base(base, "a/b").is_err());
+        assert!(RunNamespace::in_base(base, "").is_err());
+        let a = RunNamespace::in_base(base, "a").unwrap();
+        let b = RunNamespace::in_base(base, "b").unwrap();
+        assert_ne!(a.prefix, b.prefix);
+        assert_eq!(a, RunNamespace::in_base(base, "a").unwrap());
+        assert!(a.prefix.len() < 20);
+    }
+}

@@ -1,0 +1,142 @@
+//! `fleet up`: run the fleet, one process per robot (see [`crate::supervise`]).
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::Args;
+
+use crate::supervise::{self, Ending, UpOptions};
+
+use super::plan::{PlannerArg, PlanningArgs, SeparationArg};
+use super::{write_output, CliError};
+
+#[derive(Debug, Clone, Args)]
+pub struct UpArgs {
+    /// A fleet scenario file (.toml); without one, the embedded maze1 demo runs.
+    pub config: Option<PathBuf>,
+    /// Sim seconds per wall second.
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// Write the run summary (JSON) here (`-` for standard output).
+    #[arg(long, value_name = "FILE")]
+    pub summary: Option<PathBuf>,
+    /// Write the run trace (bincode) here.
+    #[arg(long, value_name = "FILE")]
+    pub trace: Option<PathBuf>,
+    /// Draw the run's figures and HTML replay into this directory.
+    #[arg(long, value_name = "DIR")]
+    pub render: Option<PathBuf>,
+    /// Name the run (its iceoryx2 namespace); default: a fresh unique name.
+    #[arg(long)]
+    pub run: Option<String>,
+    /// Give up after this many wall seconds.
+    #[arg(long, value_name = "SECS", default_value_t = 600.0)]
+    pub timeout: f64,
+    /// Benchmark the planning pipeline: start all robots, then the simulator, and write the
+    /// timings (JSON) to this file.
+    #[arg(long, value_name = "FILE")]
+    pub timings: Option<PathBuf>,
+    #[command(flatten)]
+    pub planning: PlanningArgs,
+}
+
+/// The planner flags in `fleet-robot`'s syntax.
+fn robot_args(p: &PlanningArgs) -> Result<Vec<String>, CliError> {
+    if p.restarts > 0 {
+        return Err(CliError::Usage(
+            "fleet up plans one priority order; --restarts is for fleet plan".to_string(),
+        ));
+    }
+    let mut args = vec![
+        "--planner".to_string(),
+        match p.planner {
+            PlannerArg::Sipp => "sipp",
+            PlannerArg::Astar => "astar",
+        }
+        .to_string(),
+        "--separation".to_string(),
+        match p.separation {
+            SeparationArg::VertexEdge => "vertex-edge",
+            SeparationArg::Seed => "seed",
+        }
+        .to_string(),
+    ];
+    if p.rpp {
+        args.push("--rpp".to_string());
+    }
+    Ok(args)
+}
+
+pub fn run(args: &UpArgs) -> Result<u8, CliError> {
+    if !(args.speed.is_finite() && args.speed > 0.0) {
+        return Err(CliError::Usage(format!(
+            "--speed must be a positive number, found {}",
+            args.speed
+        )));
+    }
+    if !(args.timeout.is_finite() && args.timeout > 0.0) {
+        return Err(CliError::Usage(format!(
+            "--timeout must be a positive number of seconds, found {}",
+            args.timeout
+        )));
+    }
+    let scenario = crate::runtime::load_scenario(args.config.as_deref())?;
+    let render_trace = args
+        .render
+        .as_ref()
+        .filter(|_| args.trace.is_none())
+        .map(|dir| dir.join("run.trace"));
+    if let Some(dir) = &args.render {
+        std::fs::create_dir_all(dir).map_err(|source| CliError::Write {
+            path: dir.clone(),
+            source,
+        })?;
+    }
+    let options = UpOptions {
+        config: args.config.clone(),
+        speed: args.speed,
+        trace: args.trace.clone().or(render_trace.clone()),
+        run: args.run.clone(),
+        robot_args: robot_args(&args.planning)?,
+        timeout: Duration::from_secs_f64(args.timeout),
+        progress: true,
+        gate: args.timings.is_some(),
+    };
+    let (summary, ending, timings) =
+        supervise::up(&scenario, &options).map_err(|e| match e.exit_code() {
+            2 => CliError::Usage(e.to_string()),
+            _ => CliError::Failed(e.to_string()),
+        })?;
+    if let Some(path) = &args.summary {
+        write_output(path, &summary.to_json())?;
+    }
+    if let Some(path) = &args.timings {
+        let text = serde_json::to_string_pretty(&timings).unwrap_or_default() + "\n";
+        write_output(path, &text)?;
+    }
+    if let (Some(dir), Some(trace_path)) = (&args.render, options.trace.as_ref()) {
+        match crate::sim::read_trace(trace_path) {
+            Ok(trace) => match crate::render::write_run_figures(&trace, dir) {
+                Ok(files) => eprintln!(
+                    "fleet up: wrote {} figures to {}",
+                    files.len(),
+                    dir.display()
+                ),
+                Err(e) => eprintln!("fleet up: cannot draw the figures: {e}"),
+            },
+            Err(e) => eprintln!("fleet up: cannot read the trace for the figures: {e}"),
+        }
+    }
+    let line = summary.line();
+    match ending {
+        Ending::Completed => eprintln!("fleet up: {line}"),
+        Ending::Interrupted => eprintln!("fleet up: interrupted; {line}"),
+        Ending::TimedOut => eprintln!("fleet up: timed out after {} s; {line}", args.timeout),
+        Ending::SimulatorFailed => eprintln!("fleet up: the simulator failed; {line}"),
+    }
+    Ok(if ending == Ending::Completed {
+        summary.exit_code()
+    } else {
+        1
+    })
+}

@@ -1,0 +1,369 @@
+//! The bytes on the bus: every message type the runtime's processes exchange, the names and
+//! settings of the services that carry them, and the validation every received message passes
+//! before it is used.
+//!
+//! Every process (robot, simulator, supervisor, a tool started by hand) takes its payload types
+//! and service settings from here, so that they all open the same services with the same
+//! layout: iceoryx2 refuses to connect ports whose type names, sizes or settings differ.
+//! Message types are `#[repr(C)]`, plain old data and named explicitly (`#[type_name]`),
+//! because the default name contains the module path, which would make the same struct in two
+//! binaries incompatible.
+//!
+//! This module only derives iceoryx2's `ZeroCopySend` marker; opening services is [`crate::bus`].
+
+mod validate;
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::map::{Cell, CellIndex, Grid};
+
+pub use validate::{
+    validate_path, validate_status, validate_wheels, validate_world, PathContext, Rejected,
+};
+
+/// The services of one run. Each pub/sub service has an event service of the same name beside
+/// it, on which publishers signal "new data" so that receivers can sleep in a WaitSet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Topic {
+    /// Every robot's plan for an epoch (or its "no path" record): header + `[WireCell]`.
+    Paths,
+    /// The simulator's clock and every body's pose, once per tick: header + `[BodyPose]`.
+    World,
+    /// Wheel speeds from each robot to the simulator.
+    Wheels,
+    /// Each robot's phase, epoch, step reached and heartbeat.
+    Status,
+}
+
+impl Topic {
+    pub const ALL: [Topic; 4] = [Topic::Paths, Topic::World, Topic::Wheels, Topic::Status];
+
+    /// The service name, relative to the run (runs are told apart by the iceoryx2 prefix and
+    /// root path of their config file, see [`crate::bus::RunNamespace`]).
+    pub fn service_name(self) -> &'static str {
+        match self {
+            Topic::Paths => "fleet/paths",
+            Topic::World => "fleet/world",
+            Topic::Wheels => "fleet/wheels",
+            Topic::Status => "fleet/status",
+        }
+    }
+}
+
+/// What the service settings are derived from: every process computes them from the same
+/// scenario, so they agree without talking.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunShape {
+    pub robots: usize,
+    /// The longest path (in cells) a robot may publish; see [`max_path_len`].
+    pub max_path_len: usize,
+}
+
+impl RunShape {
+    pub fn new(robots: usize, grid: &Grid) -> Self {
+        Self {
+            robots,
+            max_path_len: max_path_len(grid),
+        }
+    }
+}
+
+/// The length limit of a published path: twice the free cells of the map, at least 64 and at
+/// most 16384 cells. A prioritized path that waits more than that is not worth running, and the
+/// limit bounds the shared memory every publisher preallocates (Static allocation).
+pub fn max_path_len(grid: &Grid) -> usize {
+    (2 * grid.free_cell_count()).clamp(64, 16_384)
+}
+
+/// Port and queue limits of one pub/sub service and its event service. Every process must open
+/// a service with identical values (iceoryx2 checks history and overflow settings on open).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ServiceSettings {
+    pub max_publishers: usize,
+    pub max_subscribers: usize,
+    pub max_nodes: usize,
+    /// Samples a subscriber that joins late receives from each live publisher.
+    pub history: usize,
+    /// Per publisher→subscriber queue; with safe overflow the oldest sample is dropped.
+    pub buffer: usize,
+    /// Elements per sample for slice payloads (1 for fixed-size payloads).
+    pub max_slice_len: usize,
+}
+
+/// Processes of a run that are not robots: the simulator, the supervisor, and room for tools
+/// (a monitor, a by-hand observer, a restarted process whose old node is not yet cleaned up).
+pub const EXTRA_NODES: usize = 8;
+
+/// The one place service settings come from. Paths and status keep a history of 1 so that a
+/// robot that starts (or restarts) late still gets every current plan and status (paths keep
+/// the last four epochs of each robot); the world
+/// keeps its last sample so that a late robot learns where its body is.
+pub fn service_settings(topic: Topic, shape: RunShape) -> ServiceSettings {
+    let n = shape.robots + EXTRA_NODES;
+    let many = ServiceSettings {
+        max_publishers: n,
+        max_subscribers: n,
+        max_nodes: n,
+        history: 1,
+        buffer: 2,
+        max_slice_len: 1,
+    };
+    match topic {
+        // Four epochs per robot: a robot that joins during a repair round still gets the
+        // epochs it needs to recompute the rounds (there are rarely more than two).
+        Topic::Paths => ServiceSettings {
+            history: 4,
+            buffer: 4,
+            max_slice_len: shape.max_path_len,
+            ..many
+        },
+        Topic::World => ServiceSettings {
+            max_publishers: 2,
+            max_slice_len: shape.robots.max(1),
+            ..many
+        },
+        Topic::Wheels => ServiceSettings { history: 0, ..many },
+        Topic::Status => many,
+    }
+}
+
+/// A grid cell on the wire. MovingAI maps are at most 16384 cells a side, so `u16` holds every
+/// coordinate and halves the size of a path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("fleet::WireCell")]
+#[repr(C)]
+pub struct WireCell {
+    pub x: u16,
+    pub y: u16,
+}
+
+impl WireCell {
+    pub fn from_cell(cell: Cell) -> Self {
+        Self {
+            x: cell.x as u16,
+            y: cell.y as u16,
+        }
+    }
+
+    pub fn cell(self) -> Cell {
+        Cell::new(self.x as u32, self.y as u32)
+    }
+}
+
+/// `PathHeader::flags`: the robot found no path and stands on its one cell for ever, an
+/// obstacle for everyone below it.
+pub const PATH_NO_PATH: u32 = 1;
+
+/// The user header of a `paths` sample; the cells follow as the slice payload, one per step
+/// from the epoch's step 0.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("fleet::PathHeader")]
+#[repr(C)]
+pub struct PathHeader {
+    /// 1-based robot id (scenario order).
+    pub robot: u32,
+    pub priority: u32,
+    /// Planning round: 0 first, one more for every repair round or replan.
+    pub epoch: u32,
+    /// Number of cells in the payload (equal to the slice length).
+    pub len: u32,
+    /// The sim time the publisher knew when it planned. The epoch's execution starts at the
+    /// latest `t0_s` of all its paths, which every process computes alike.
+    pub t0_s: f64,
+    pub flags: u32,
+    pub _reserved: u32,
+}
+
+/// `WorldHeader::flags`: the clock is running (it holds at 0 until every robot is ready).
+pub const WORLD_CLOCK_RUNNING: u32 = 1;
+/// `WorldHeader::flags`: every robot has arrived or given up; processes finish and exit.
+pub const WORLD_RUN_OVER: u32 = 2;
+
+/// The user header of a `world` sample; one [`BodyPose`] per robot (index = id - 1) follows.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("fleet::WorldHeader")]
+#[repr(C)]
+pub struct WorldHeader {
+    pub sim_time_s: f64,
+    pub tick: u64,
+    /// Smallest distance between two bodies' edges (or a body and a wall) so far, metres.
+    pub min_clearance_m: f64,
+    pub robots: u32,
+    pub flags: u32,
+    /// Collisions detected so far (body–body and body–wall).
+    pub collisions: u32,
+    pub _reserved: u32,
+}
+
+/// `BodyPose::flags`: the watchdog stopped this body because its commands stopped arriving.
+pub const BODY_WATCHDOG_STOPPED: u32 = 1;
+/// `BodyPose::flags`: this body is in a collision now.
+pub const BODY_COLLIDING: u32 = 2;
+
+/// One body's pose in the world frame (x right, y down, metres; heading from +x towards +y).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("fleet::BodyPose")]
+#[repr(C)]
+pub struct BodyPose {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub heading_rad: f64,
+    pub flags: u32,
+    pub _reserved: u32,
+}
+
+/// A robot's wheel speeds for its own body.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("fleet::WheelCommand")]
+#[repr(C)]
+pub struct WheelCommand {
+    pub robot: u32,
+    pub _reserved: u32,
+    pub left_rad_s: f64,
+    pub right_rad_s: f64,
+    /// The sim time of the world sample the command was computed from.
+    pub sim_time_s: f64,
+}
+
+/// Where a robot is in its life (see [`crate::robot`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[repr(u32)]
+pub enum Phase {
+    /// Waiting for the paths of every robot above it in the current epoch.
+    WaitingForReservations = 0,
+    /// Its path is published; waiting for the rest of the epoch.
+    Planned = 1,
+    /// Following its path.
+    Executing = 2,
+    /// On its goal for good.
+    Arrived = 3,
+    /// No path to its goal: it stands still as an obstacle.
+    NoPath = 4,
+    /// Something went wrong that it cannot recover from.
+    Failed = 5,
+}
+
+impl Phase {
+    pub fn from_wire(value: u32) -> Option<Phase> {
+        Some(match value {
+            0 => Phase::WaitingForReservations,
+            1 => Phase::Planned,
+            2 => Phase::Executing,
+            3 => Phase::Arrived,
+            4 => Phase::NoPath,
+            5 => Phase::Failed,
+            _ => return None,
+        })
+    }
+
+    /// Arrived, no path or failed: the robot will not move on its own any more.
+    pub fn is_final(self) -> bool {
+        matches!(self, Phase::Arrived | Phase::NoPath | Phase::Failed)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::WaitingForReservations => "waiting",
+            Phase::Planned => "planned",
+            Phase::Executing => "moving",
+            Phase::Arrived => "arrived",
+            Phase::NoPath => "no-path",
+            Phase::Failed => "failed",
+        }
+    }
+}
+
+/// A robot's status, published on every change and as a heartbeat.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("fleet::StatusMessage")]
+#[repr(C)]
+pub struct StatusMessage {
+    pub robot: u32,
+    /// A [`Phase`] as `u32`.
+    pub phase: u32,
+    pub epoch: u32,
+    /// The last step of its current path whose cell it has reached (0 before it moves): the
+    /// others' action dependencies wait on it.
+    pub step_reached: u32,
+    /// Counts up with every status the robot sends, so that a stale robot shows.
+    pub heartbeat: u64,
+    pub sim_time_s: f64,
+    pub flags: u32,
+    pub _reserved: u32,
+}
+
+/// `StatusMessage::flags`: the robot holds still because its next move waits on another robot.
+pub const STATUS_WAITING: u32 = 1;
+/// `StatusMessage::flags`: the robot's next move is due and held back only by robots it follows
+/// in the same step; a robot following it may go (see [`crate::robot::Dependency`]).
+pub const STATUS_READY: u32 = 2;
+
+/// A path as received and validated: 0-based robot index and grid cell indices.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReceivedPath {
+    pub robot: usize,
+    pub epoch: u32,
+    pub t0_s: f64,
+    /// One cell per step; a no-path record has exactly one cell (where the robot stands).
+    pub cells: Vec<CellIndex>,
+    pub no_path: bool,
+}
+
+/// A status as received and validated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReceivedStatus {
+    pub robot: usize,
+    pub phase: Phase,
+    pub epoch: u32,
+    pub step_reached: u32,
+    pub heartbeat: u64,
+    pub sim_time_s: f64,
+    pub waiting: bool,
+    pub ready: bool,
+}
+
+impl ReceivedStatus {
+    pub fn to_wire(&self) -> StatusMessage {
+        StatusMessage {
+            robot: self.robot as u32 + 1,
+            phase: self.phase as u32,
+            epoch: self.epoch,
+            step_reached: self.step_reached,
+            heartbeat: self.heartbeat,
+            sim_time_s: self.sim_time_s,
+            flags: (u32::from(self.waiting) * STATUS_WAITING)
+                | (u32::from(self.ready) * STATUS_READY),
+            _reserved: 0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn phase_round_trips_through_the_wire() {
+        for v in 0..6 {
+            assert_eq!(Phase::from_wire(v).map(|p| p as u32), Some(v));
+        }
+        assert_eq!(Phase::from_wire(6), None);
+    }
+
+    #[test]
+    fn every_topic_has_a_distinct_name() {
+        let mut names: Vec<_> = Topic::ALL.iter().map(|t| t.service_name()).collect();
+        names.dedup();
+        assert_eq!(names.len(), 4);
+    }
+
+    #[test]
+    fn payloads_have_no_implicit_padding() {
+        assert_eq!(std::mem::size_of::<PathHeader>(), 32);
+        assert_eq!(std::mem::size_of::<WorldHeader>(), 40);
+        assert_eq!(std::mem::size_of::<BodyPose>(), 32);
+        assert_eq!(std::mem::size_of::<WheelCommand>(), 32);
+        assert_eq!(std::mem::size_of::<StatusMessage>(), 40);
+        assert_eq!(std::mem::size_of::<WireCell>(), 4);
+    }
+}

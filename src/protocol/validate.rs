@@ -1,0 +1,374 @@
+//! Validation of every received message. A process never trusts the bus: a message from a
+//! buggy, outdated or hostile process is rejected with a [`Rejected`] that says why, which the
+//! receiver logs and drops.
+
+use crate::map::{CellIndex, Grid};
+
+use super::{
+    BodyPose, Phase, ReceivedPath, ReceivedStatus, StatusMessage, WheelCommand, WireCell,
+    WorldHeader, PATH_NO_PATH,
+};
+
+/// Why a received message was dropped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Rejected {
+    #[error("robot id {robot} is not one of the run's robots 1 to {robots}")]
+    UnknownRobot { robot: u32, robots: usize },
+    #[error("robot {robot}'s path header says {header} cells but {found} arrived")]
+    LengthMismatch {
+        robot: usize,
+        header: u32,
+        found: usize,
+    },
+    #[error("robot {robot}'s path is empty")]
+    EmptyPath { robot: usize },
+    #[error("robot {robot}'s path has {len} cells, more than the limit {limit}")]
+    PathTooLong {
+        robot: usize,
+        len: usize,
+        limit: usize,
+    },
+    #[error("robot {robot}'s path cell {step} ({x}, {y}) is off the map or on a wall")]
+    BlockedCell {
+        robot: usize,
+        step: usize,
+        x: u16,
+        y: u16,
+    },
+    #[error("robot {robot}'s path jumps between steps {step} and {next}", next = step + 1)]
+    NotAdjacent { robot: usize, step: usize },
+    #[error("robot {robot}'s epoch-0 path does not begin on its start cell")]
+    WrongStart { robot: usize },
+    #[error("robot {robot}'s no-path record must hold exactly one cell, not {len}")]
+    BadNoPath { robot: usize, len: usize },
+    #[error("robot {robot}'s message is from epoch {epoch}, older than epoch {current}")]
+    EpochFromThePast {
+        robot: usize,
+        epoch: u32,
+        current: u32,
+    },
+    #[error("robot {robot}'s status has the unknown phase {phase}")]
+    UnknownPhase { robot: usize, phase: u32 },
+    #[error("{what} is not a finite number")]
+    NotFinite { what: &'static str },
+    #[error("the world sample lists {found} bodies, the run has {robots}")]
+    WrongBodyCount { found: usize, robots: usize },
+}
+
+/// What a path is checked against.
+#[derive(Debug, Clone, Copy)]
+pub struct PathContext<'a> {
+    pub grid: &'a Grid,
+    /// Every robot's start cell (index = id - 1); epoch-0 paths must begin there.
+    pub starts: &'a [CellIndex],
+    pub max_path_len: usize,
+}
+
+fn robot_index(robot: u32, robots: usize) -> Result<usize, Rejected> {
+    match robot as usize {
+        id @ 1.. if id <= robots => Ok(id - 1),
+        _ => Err(Rejected::UnknownRobot { robot, robots }),
+    }
+}
+
+/// Checks a `paths` sample. `newest_epoch` is the newest epoch already accepted from the same
+/// robot, if any; an older one is from the past (a re-sent equal epoch is accepted).
+pub fn validate_path(
+    header: &super::PathHeader,
+    cells: &[WireCell],
+    context: &PathContext,
+    newest_epoch: Option<u32>,
+) -> Result<ReceivedPath, Rejected> {
+    let PathContext {
+        grid,
+        starts,
+        max_path_len,
+    } = *context;
+    let robot = robot_index(header.robot, starts.len())?;
+    if header.len as usize != cells.len() {
+        return Err(Rejected::LengthMismatch {
+            robot,
+            header: header.len,
+            found: cells.len(),
+        });
+    }
+    if let Some(current) = newest_epoch.filter(|&c| header.epoch < c) {
+        return Err(Rejected::EpochFromThePast {
+            robot,
+            epoch: header.epoch,
+            current,
+        });
+    }
+    if !header.t0_s.is_finite() {
+        return Err(Rejected::NotFinite { what: "path t0" });
+    }
+    if cells.is_empty() {
+        return Err(Rejected::EmptyPath { robot });
+    }
+    if cells.len() > max_path_len {
+        return Err(Rejected::PathTooLong {
+            robot,
+            len: cells.len(),
+            limit: max_path_len,
+        });
+    }
+    let no_path = header.flags & PATH_NO_PATH != 0;
+    if no_path && cells.len() != 1 {
+        return Err(Rejected::BadNoPath {
+            robot,
+            len: cells.len(),
+        });
+    }
+    let mut indices = Vec::with_capacity(cells.len());
+    for (step, c) in cells.iter().enumerate() {
+        let cell = c.cell();
+        if !grid.is_free(cell) {
+            return Err(Rejected::BlockedCell {
+                robot,
+                step,
+                x: c.x,
+                y: c.y,
+            });
+        }
+        if step > 0 && cell.manhattan(cells[step - 1].cell()) > 1 {
+            return Err(Rejected::NotAdjacent {
+                robot,
+                step: step - 1,
+            });
+        }
+        indices.push(grid.index(cell));
+    }
+    if header.epoch == 0 && indices[0] != starts[robot] {
+        return Err(Rejected::WrongStart { robot });
+    }
+    Ok(ReceivedPath {
+        robot,
+        epoch: header.epoch,
+        t0_s: header.t0_s,
+        cells: indices,
+        no_path,
+    })
+}
+
+/// Checks a `status` sample. `current_epoch` is the newest epoch already seen from that robot.
+pub fn validate_status(
+    status: &StatusMessage,
+    robots: usize,
+    current_epoch: Option<u32>,
+) -> Result<ReceivedStatus, Rejected> {
+    let robot = robot_index(status.robot, robots)?;
+    let phase = Phase::from_wire(status.phase).ok_or(Rejected::UnknownPhase {
+        robot,
+        phase: status.phase,
+    })?;
+    if let Some(current) = current_epoch.filter(|&c| status.epoch < c) {
+        return Err(Rejected::EpochFromThePast {
+            robot,
+            epoch: status.epoch,
+            current,
+        });
+    }
+    if !status.sim_time_s.is_finite() {
+        return Err(Rejected::NotFinite {
+            what: "status sim time",
+        });
+    }
+    Ok(ReceivedStatus {
+        robot,
+        phase,
+        epoch: status.epoch,
+        step_reached: status.step_reached,
+        heartbeat: status.heartbeat,
+        sim_time_s: status.sim_time_s,
+        waiting: status.flags & super::STATUS_WAITING != 0,
+        ready: status.flags & super::STATUS_READY != 0,
+    })
+}
+
+/// Checks a `world` sample: one finite pose per robot.
+pub fn validate_world(
+    header: &WorldHeader,
+    bodies: &[BodyPose],
+    robots: usize,
+) -> Result<(), Rejected> {
+    if bodies.len() != robots || header.robots as usize != robots {
+        return Err(Rejected::WrongBodyCount {
+            found: bodies.len(),
+            robots,
+        });
+    }
+    if !header.sim_time_s.is_finite() {
+        return Err(Rejected::NotFinite {
+            what: "world sim time",
+        });
+    }
+    let finite = |b: &BodyPose| b.x_m.is_finite() && b.y_m.is_finite() && b.heading_rad.is_finite();
+    if !bodies.iter().all(finite) {
+        return Err(Rejected::NotFinite {
+            what: "a body pose",
+        });
+    }
+    Ok(())
+}
+
+/// Checks a `wheels` sample and returns the robot's 0-based index.
+pub fn validate_wheels(command: &WheelCommand, robots: usize) -> Result<usize, Rejected> {
+    let robot = robot_index(command.robot, robots)?;
+    let finite = [command.left_rad_s, command.right_rad_s, command.sim_time_s]
+        .iter()
+        .all(|v| v.is_finite());
+    if !finite {
+        return Err(Rejected::NotFinite {
+            what: "a wheel command",
+        });
+    }
+    Ok(robot)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::PathHeader;
+    use super::*;
+    use crate::map::parse_map;
+
+    fn grid() -> Grid {
+        parse_map(
+            "type octile\nheight 3\nwidth 5\nmap\n@@@@@\n@...@\n@@@@@\n",
+            "t.map",
+        )
+        .unwrap()
+    }
+
+    fn header(robot: u32, epoch: u32, len: u32) -> PathHeader {
+        PathHeader {
+            robot,
+            epoch,
+            len,
+            ..PathHeader::default()
+        }
+    }
+
+    fn cells(xs: &[u16]) -> Vec<WireCell> {
+        xs.iter().map(|&x| WireCell { x, y: 1 }).collect()
+    }
+
+    fn check(h: PathHeader, c: &[WireCell], newest: Option<u32>) -> Result<ReceivedPath, Rejected> {
+        let g = grid();
+        let starts = [g.index(crate::map::Cell::new(1, 1)), 8];
+        let ctx = PathContext {
+            grid: &g,
+            starts: &starts,
+            max_path_len: 4,
+        };
+        validate_path(&h, c, &ctx, newest)
+    }
+
+    #[test]
+    fn accepts_a_path_with_waits_and_moves() {
+        let p = check(header(1, 0, 4), &cells(&[1, 1, 2, 3]), None).unwrap();
+        assert_eq!(p.cells, vec![6, 6, 7, 8]);
+        assert_eq!(p.robot, 0);
+    }
+
+    #[test]
+    fn rejects_what_a_broken_sender_could_send() {
+        let e = |h, c: &[u16], n| check(h, &cells(c), n).unwrap_err();
+        assert_eq!(
+            e(header(3, 0, 1), &[1], None),
+            Rejected::UnknownRobot {
+                robot: 3,
+                robots: 2
+            }
+        );
+        assert_eq!(
+            e(header(0, 0, 1), &[1], None),
+            Rejected::UnknownRobot {
+                robot: 0,
+                robots: 2
+            }
+        );
+        assert_eq!(
+            e(header(1, 0, 2), &[1], None),
+            Rejected::LengthMismatch {
+                robot: 0,
+                header: 2,
+                found: 1
+            }
+        );
+        assert_eq!(
+            e(header(1, 0, 2), &[1, 3], None),
+            Rejected::NotAdjacent { robot: 0, step: 0 }
+        );
+        assert_eq!(
+            e(header(1, 0, 2), &[1, 0], None),
+            Rejected::BlockedCell {
+                robot: 0,
+                step: 1,
+                x: 0,
+                y: 1
+            }
+        );
+        assert_eq!(
+            e(header(1, 0, 5), &[1, 1, 1, 1, 1], None),
+            Rejected::PathTooLong {
+                robot: 0,
+                len: 5,
+                limit: 4
+            }
+        );
+        assert_eq!(
+            e(header(1, 0, 1), &[2], None),
+            Rejected::WrongStart { robot: 0 }
+        );
+        assert_eq!(
+            e(header(1, 2, 1), &[2], Some(3)),
+            Rejected::EpochFromThePast {
+                robot: 0,
+                epoch: 2,
+                current: 3
+            }
+        );
+        assert_eq!(
+            e(header(1, 0, 0), &[], None),
+            Rejected::EmptyPath { robot: 0 }
+        );
+        let mut no_path = header(1, 0, 2);
+        no_path.flags = PATH_NO_PATH;
+        assert_eq!(
+            e(no_path, &[1, 1], None),
+            Rejected::BadNoPath { robot: 0, len: 2 }
+        );
+    }
+
+    #[test]
+    fn later_epochs_may_start_anywhere() {
+        assert!(check(header(1, 1, 1), &cells(&[3]), Some(0)).is_ok());
+    }
+
+    #[test]
+    fn status_with_unknown_phase_is_rejected() {
+        let s = StatusMessage {
+            robot: 1,
+            phase: 9,
+            ..StatusMessage::default()
+        };
+        assert_eq!(
+            validate_status(&s, 1, None),
+            Err(Rejected::UnknownPhase { robot: 0, phase: 9 })
+        );
+    }
+
+    #[test]
+    fn world_with_nan_pose_is_rejected() {
+        let h = WorldHeader {
+            robots: 1,
+            ..WorldHeader::default()
+        };
+        let b = [BodyPose {
+            x_m: f64::NAN,
+            ..BodyPose::default()
+        }];
+        assert!(validate_world(&h, &b, 1).is_err());
+        assert!(validate_world(&h, &[BodyPose::default()], 1).is_ok());
+    }
+}

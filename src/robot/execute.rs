@@ -1,0 +1,242 @@
+//! Executing a plan robustly: the plan follower's target slides along the path's cells on the
+//! plan's schedule, the waypoint tracker turns it into wheel speeds, and an action-dependency rule (Hönig et al. 2019) holds the robot before a cell
+//! until every robot that the plans put there earlier has left it, as reported by their
+//! `status` step reached. A robot that is late therefore costs time, never a collision.
+
+use crate::control::{
+    cell_centre_m, ControlError, PlanFollower, Pose, TrackerSettings, WaypointTracker, WheelSpeeds,
+};
+use crate::map::{BodyParams, CellIndex, ControllerGains, Grid};
+
+/// Who must have reached which step of their path before this robot may start a move.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Dependency {
+    /// 0-based robot index; scripted obstacles are numbered after the robots.
+    pub robot: usize,
+    /// The step of that robot's path that must be reached: the first after it left the cell.
+    pub step: u32,
+    /// That robot leaves the cell in the very step this robot enters it (it is followed).
+    /// Such a dependency also holds when the other robot is going, or is ready to go and so
+    /// is everyone it follows in turn (see [`Progress::ready`]): otherwise robots that the
+    /// plan rotates around a cycle of cells in one step would each wait for the next for ever.
+    pub simultaneous: bool,
+}
+
+/// What a robot's status says about its progress in the current epoch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Progress {
+    pub reached: u32,
+    /// It is moving into its next cell, or that move is due and held back only by robots it
+    /// follows in the same step (who stand on their cells).
+    pub ready: bool,
+}
+
+/// For every step `k` of `mine` that enters a new cell: the dependencies that must hold
+/// before the move from step `k - 1` starts. `others[r]` is robot `r`'s path (`None` for this
+/// robot itself or a robot that stays put for ever, which the plan already keeps clear of).
+pub fn dependencies(mine: &[CellIndex], others: &[Option<&[CellIndex]>]) -> Vec<Vec<Dependency>> {
+    let mut deps = vec![Vec::new(); mine.len()];
+    for k in 1..mine.len() {
+        let cell = mine[k];
+        if cell == mine[k - 1] {
+            continue;
+        }
+        for (r, path) in others.iter().enumerate() {
+            let Some(path) = path else { continue };
+            let before = &path[..k.min(path.len())];
+            if let Some(last) = before.iter().rposition(|&c| c == cell) {
+                // A robot that ends on the cell parks there for ever; the plan never sends
+                // anyone after it, so there is nothing to wait for.
+                if last + 1 < path.len() {
+                    deps[k].push(Dependency {
+                        robot: r,
+                        step: (last + 1) as u32,
+                        simultaneous: last + 1 == k,
+                    });
+                }
+            }
+        }
+    }
+    deps
+}
+
+/// The cell-following half of a robot: the plan follower's moving target (held back by the
+/// dependencies), the tracker's wheel speeds, and the step the body has reached.
+#[derive(Debug, Clone)]
+pub struct Execution {
+    follower: PlanFollower,
+    cells: Vec<CellIndex>,
+    deps: Vec<Vec<Dependency>>,
+    cell_m: f64,
+    width: u32,
+    /// The last step whose cell the body has reached (within [`REACH_FRACTION`] of a cell
+    /// of its centre): it has then left every cell before.
+    reached: u32,
+    tracker: WaypointTracker,
+    last_command_s: Option<f64>,
+    ready: bool,
+}
+
+/// A body this close to a cell's centre (in cells) is on that cell.
+pub const REACH_FRACTION: f64 = 0.15;
+
+/// What one control tick decided.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    pub wheels: WheelSpeeds,
+    /// The next move is due but waits on a dependency.
+    pub waiting: bool,
+}
+
+impl Execution {
+    /// Follows `cells` (one per step from sim time `t0_s`), with `deps` from [`dependencies`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        cells: Vec<CellIndex>,
+        deps: Vec<Vec<Dependency>>,
+        t0_s: f64,
+        grid: &Grid,
+        step_s: f64,
+        cell_m: f64,
+        body: &BodyParams,
+        gains: &ControllerGains,
+    ) -> Result<Self, ControlError> {
+        let follower = PlanFollower::new(
+            cells.iter().map(|&c| grid.cell(c)).collect(),
+            t0_s,
+            step_s,
+            cell_m,
+        )?;
+        Ok(Self {
+            follower,
+            cells,
+            deps,
+            cell_m,
+            width: grid.width(),
+            reached: 0,
+            tracker: WaypointTracker::new(body, gains, TrackerSettings::default()),
+            last_command_s: None,
+            ready: false,
+        })
+    }
+
+    pub fn step_reached(&self) -> u32 {
+        self.reached
+    }
+
+    /// The dependencies of the next move (for diagnostics).
+    pub fn pending_dependencies(&self) -> &[Dependency] {
+        self.follower.next_step().map_or(&[], |k| &self.deps[k])
+    }
+
+    pub fn is_waiting(&self) -> bool {
+        self.follower.is_waiting()
+    }
+
+    /// The body has reached the last step's cell and the schedule is over.
+    pub fn is_done(&self, now_s: f64) -> bool {
+        self.reached as usize + 1 >= self.cells.len() && self.follower.is_finished(now_s)
+    }
+
+    fn centre_m(&self, cell: CellIndex) -> (f64, f64) {
+        let c = crate::map::Cell::new(cell % self.width, cell / self.width);
+        cell_centre_m(c, self.cell_m)
+    }
+
+    /// True while the next move is due and held back only by robots it follows in the same
+    /// step (who are on their cells): what others that follow it may go on.
+    pub fn is_ready(&self) -> bool {
+        self.ready
+    }
+
+    /// One control tick at sim time `now_s` with the body at `pose`. `progress_of(r)` is what
+    /// robot `r`'s status says about the current epoch; `followed_goes(r, k)` says whether a
+    /// robot `r` that this one follows in step `k` is going or will go (see
+    /// [`Dependency::simultaneous`]).
+    pub fn control(
+        &mut self,
+        now_s: f64,
+        pose: Pose,
+        progress_of: &dyn Fn(usize) -> Progress,
+        followed_goes: &dyn Fn(usize, u32) -> bool,
+    ) -> Command {
+        let step = self.follower.step();
+        if pose.distance_m(self.centre_m(self.cells[step])) <= REACH_FRACTION * self.cell_m {
+            self.reached = self.reached.max(step as u32);
+        }
+        let (mut may_enter, mut only_followed) = (true, true);
+        if let Some(k) = self.follower.next_step() {
+            for d in &self.deps[k] {
+                let other = progress_of(d.robot);
+                if other.reached >= d.step {
+                    continue;
+                }
+                if d.simultaneous {
+                    only_followed &= other.reached + 1 == d.step;
+                    may_enter &= followed_goes(d.robot, d.step);
+                } else {
+                    only_followed = false;
+                    may_enter = false;
+                }
+            }
+        }
+        let target = self.follower.target(now_s, may_enter);
+        let moving_on = self.cells[self.follower.step()] != self.cells[self.reached as usize];
+        self.ready = moving_on || (self.follower.is_waiting() && only_followed);
+        let dt_s = match self.last_command_s {
+            Some(t) if now_s > t => now_s - t,
+            _ => 0.0,
+        };
+        self.last_command_s = Some(now_s);
+        Command {
+            wheels: self.tracker.command_target(pose, target, dt_s),
+            waiting: self.follower.is_waiting(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_follower_waits_until_the_leader_has_left_the_cell() {
+        // Leader: 1 -> 2 -> 3 at steps 0..2. Follower: 0 -> 1 -> 2 one step behind.
+        let leader = vec![1, 2, 3];
+        let follower = vec![0, 1, 2, 3 + 10];
+        let deps = dependencies(&follower, &[None, Some(&leader)]);
+        assert_eq!(
+            deps[1],
+            vec![Dependency {
+                robot: 1,
+                step: 1,
+                simultaneous: true
+            }]
+        );
+        assert_eq!(
+            deps[2],
+            vec![Dependency {
+                robot: 1,
+                step: 2,
+                simultaneous: true
+            }]
+        );
+        assert!(deps[3].is_empty());
+    }
+
+    #[test]
+    fn waits_and_parked_robots_add_no_dependency() {
+        let parked = vec![5, 5];
+        let mine = vec![4, 4, 3];
+        let deps = dependencies(&mine, &[None, Some(&parked)]);
+        assert!(deps.iter().all(Vec::is_empty));
+    }
+
+    #[test]
+    fn a_robot_crossing_a_cell_later_does_not_hold_an_earlier_one() {
+        let later = vec![9, 9, 9, 1];
+        let mine = vec![0, 1, 2];
+        let deps = dependencies(&mine, &[None, Some(&later)]);
+        assert!(deps[1].is_empty());
+    }
+}

@@ -1,0 +1,325 @@
+//! `fleet up`'s supervisor: creates the run namespace, spawns `fleet-sim` and one
+//! `fleet-robot` per robot, watches them over the bus (status, paths, world) and as child
+//! processes, shows progress, ends the run when every robot has arrived or given up (or on
+//! Ctrl-C), removes the run's shared-memory files and returns the [`Summary`].
+//!
+//! Every child is owned by a [`Children`] guard that kills what is still running when it is
+//! dropped, so no process outlives the supervisor, also on an error path.
+
+mod children;
+mod summary;
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use crate::bus::{run_loop, Bus, Flow, Ipc, LoopEnd, RunNamespace};
+use crate::map::Scenario;
+use crate::protocol::{validate_status, Phase, RunShape, WORLD_RUN_OVER};
+use crate::runtime::sim::SimResult;
+use crate::runtime::{log_rejected, RuntimeError};
+
+pub use children::{sibling_binary, Children};
+pub use summary::Summary;
+
+/// What `fleet up` was asked to run.
+#[derive(Debug, Clone)]
+pub struct UpOptions {
+    /// `None`: the embedded maze1.
+    pub config: Option<PathBuf>,
+    pub speed: f64,
+    pub trace: Option<PathBuf>,
+    /// The run's name (its namespace); a fresh unique one when `None`.
+    pub run: Option<String>,
+    /// Extra arguments for every `fleet-robot` (planner settings).
+    pub robot_args: Vec<String>,
+    /// Wall-time limit of the whole run.
+    pub timeout: Duration,
+    /// Draw progress on the terminal (when standard error is one).
+    pub progress: bool,
+    /// Benchmark mode: start the robots first, and the simulator (which opens their planning
+    /// gate) only when all of them are connected; measure the planning pipeline.
+    pub gate: bool,
+}
+
+/// What benchmark mode measured.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Timings {
+    pub robots: usize,
+    /// From the first world sample (every robot connected, planning gate open) to the last
+    /// final-epoch path received by the supervisor.
+    pub connected_to_last_path_ms: f64,
+    /// Robot processes' resident set size once all had planned, KiB.
+    pub rss_kib_mean: f64,
+    pub rss_kib_max: u64,
+    /// Spawn of the first robot to every robot's first status.
+    pub all_connected_ms: f64,
+}
+
+/// How the run ended, besides the summary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ending {
+    /// Every robot reached a final phase and the simulator finished.
+    Completed,
+    /// Ctrl-C or SIGTERM.
+    Interrupted,
+    /// The wall-time limit passed.
+    TimedOut,
+    /// The simulator exited before the run was over.
+    SimulatorFailed,
+}
+
+/// A fresh run name: unique per process and moment.
+pub fn fresh_run_name() -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    format!("up-{}-{nanos:09}", std::process::id())
+}
+
+/// Runs the fleet to the end. `scenario` is what `options.config` holds (already checked).
+pub fn up(
+    scenario: &Scenario,
+    options: &UpOptions,
+) -> Result<(Summary, Ending, Timings), RuntimeError> {
+    let started = Instant::now();
+    let run = options.run.clone().unwrap_or_else(fresh_run_name);
+    let ns = RunNamespace::for_run(&run)?;
+    // Whatever happens below, the run's files go when this guard does (children first).
+    let _cleanup = NamespaceGuard(ns.clone());
+    let config = ns.enter()?;
+    let n = scenario.robots.len();
+    let shape = RunShape::new(n, &scenario.grid);
+    let bus = Bus::<Ipc>::join(&config, "supervisor", shape)?;
+    let status_in = bus.status_inlet()?;
+    let world_in = bus.world_inlet()?;
+    let paths_in = bus.path_inlet()?;
+
+    let sim_bin = sibling_binary("fleet-sim")?;
+    let robot_bin = sibling_binary("fleet-robot")?;
+    let result_file = ns.dir.join("sim-result.json");
+    let mut children = Children::default();
+    let config_args: Vec<String> = match &options.config {
+        Some(path) => vec!["--config".to_string(), absolute(path).display().to_string()],
+        None => Vec::new(),
+    };
+    let mut sim = Command::new(&sim_bin);
+    sim.arg("--run")
+        .arg(&run)
+        .args(&config_args)
+        .arg("--speed")
+        .arg(options.speed.to_string())
+        .arg("--result")
+        .arg(&result_file);
+    if let Some(trace) = &options.trace {
+        sim.arg("--trace").arg(absolute(trace));
+    }
+    if !options.gate {
+        children.spawn("fleet-sim", &mut sim)?;
+    }
+    let spawned = Instant::now();
+    for robot in &scenario.robots {
+        let mut cmd = Command::new(&robot_bin);
+        cmd.arg("--run")
+            .arg(&run)
+            .args(&config_args)
+            .arg("--id")
+            .arg(robot.id.to_string())
+            .args(&options.robot_args);
+        if options.gate {
+            cmd.arg("--wait-for-sim");
+        }
+        children.spawn(&format!("fleet-robot {}", robot.id), &mut cmd)?;
+    }
+    tracing::info!(run = %run, robots = n, "spawned the simulator and the robots");
+
+    let mut phases: Vec<Option<Phase>> = vec![None; n];
+    let mut epochs: Vec<Option<u32>> = vec![None; n];
+    let mut sim_time_s = 0.0;
+    let mut run_over = false;
+    let mut ending = Ending::Completed;
+    let mut progress = Progress::new(options.progress);
+    let mut failure = None;
+    let mut sim_spawned = !options.gate;
+    let mut timings = Timings {
+        robots: n,
+        ..Timings::default()
+    };
+    let mut first_world: Option<Instant> = None;
+    let mut path_arrivals: Vec<Option<(u32, Instant)>> = vec![None; n];
+    let mut rss_taken = false;
+    let end = run_loop(
+        &[
+            status_in.listener(),
+            world_in.listener(),
+            paths_in.listener(),
+        ],
+        None,
+        Duration::from_millis(100),
+        |_| {
+            let mut step = || -> Result<Flow, RuntimeError> {
+                status_in.drain(|s| {
+                    let newest = (s.robot as usize)
+                        .checked_sub(1)
+                        .and_then(|r| epochs.get(r).copied().flatten());
+                    match validate_status(&s, n, newest) {
+                        Ok(s) => {
+                            phases[s.robot] = Some(s.phase);
+                            epochs[s.robot] = Some(s.epoch);
+                        }
+                        Err(e) => log_rejected("status", &e),
+                    }
+                })?;
+                world_in.drain(|h, _| {
+                    sim_time_s = h.sim_time_s;
+                    run_over |= h.flags & WORLD_RUN_OVER != 0;
+                    first_world.get_or_insert_with(Instant::now);
+                })?;
+                paths_in.drain(|h, _| {
+                    let r = (h.robot as usize).wrapping_sub(1);
+                    if let Some(slot) = path_arrivals.get_mut(r) {
+                        if slot.is_none_or(|(e, _)| h.epoch >= e) {
+                            *slot = Some((h.epoch, Instant::now()));
+                        }
+                    }
+                })?;
+                if !sim_spawned && phases.iter().all(Option::is_some) {
+                    timings.all_connected_ms = spawned.elapsed().as_secs_f64() * 1e3;
+                    children.spawn("fleet-sim", &mut sim)?;
+                    sim_spawned = true;
+                }
+                let all_planned = phases
+                    .iter()
+                    .all(|p| p.is_some_and(|p| p >= Phase::Executing));
+                if all_planned && !rss_taken {
+                    rss_taken = true;
+                    let rss = children.robot_rss_kib();
+                    timings.rss_kib_max = rss.iter().copied().max().unwrap_or(0);
+                    timings.rss_kib_mean = rss.iter().sum::<u64>() as f64 / rss.len().max(1) as f64;
+                }
+                progress.show(&phases, sim_time_s);
+                if children.exited("fleet-sim").is_some() {
+                    if !run_over && !result_file.exists() {
+                        ending = Ending::SimulatorFailed;
+                    }
+                    return Ok(Flow::Stop);
+                }
+                if started.elapsed() > options.timeout {
+                    ending = Ending::TimedOut;
+                    return Ok(Flow::Stop);
+                }
+                Ok(Flow::Continue)
+            };
+            match step() {
+                Ok(flow) => flow,
+                Err(e) => {
+                    failure = Some(e);
+                    Flow::Stop
+                }
+            }
+        },
+    )?;
+    progress.finish();
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    if end == LoopEnd::Signal {
+        ending = Ending::Interrupted;
+    }
+    if let (Some(first), Some(last)) = (
+        first_world,
+        path_arrivals.iter().flatten().map(|(_, t)| *t).max(),
+    ) {
+        timings.connected_to_last_path_ms =
+            last.saturating_duration_since(first).as_secs_f64() * 1e3;
+    }
+    // The robots leave by themselves once the simulator says the run is over; give them a
+    // moment, then stop whoever is left.
+    let grace = if ending == Ending::Completed {
+        Duration::from_secs(5)
+    } else {
+        Duration::from_millis(200)
+    };
+    children.wait_all(grace);
+    children.kill_all();
+    let failed_children = children.failures();
+    let sim_result: Option<SimResult> = std::fs::read_to_string(&result_file)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok());
+    let summary = Summary::new(
+        scenario,
+        sim_result.as_ref(),
+        &phases,
+        started.elapsed().as_secs_f64(),
+    );
+    for (name, code) in failed_children {
+        tracing::warn!(process = %name, code = ?code, "a process failed");
+    }
+    Ok((summary, ending, timings))
+}
+
+fn absolute(path: &Path) -> PathBuf {
+    std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf())
+}
+
+/// Removes the run's shared memory and directory when dropped.
+struct NamespaceGuard(RunNamespace);
+
+impl Drop for NamespaceGuard {
+    fn drop(&mut self) {
+        let removed = self.0.remove();
+        tracing::debug!(run = %self.0.name, removed, "removed the run's files");
+    }
+}
+
+/// Live progress: a redrawn line on a terminal, a log line per change otherwise.
+struct Progress {
+    terminal: bool,
+    last: Option<(usize, usize, usize, usize)>,
+    last_draw: Option<Instant>,
+}
+
+impl Progress {
+    fn new(terminal: bool) -> Self {
+        Self {
+            terminal: terminal && std::io::stderr().is_terminal(),
+            last: None,
+            last_draw: None,
+        }
+    }
+
+    fn show(&mut self, phases: &[Option<Phase>], sim_time_s: f64) {
+        let count = |f: &dyn Fn(Phase) -> bool| phases.iter().flatten().filter(|p| f(**p)).count();
+        let planned = count(&|p| p >= Phase::Planned);
+        let moving = count(&|p| p == Phase::Executing);
+        let arrived = count(&|p| p == Phase::Arrived);
+        let stuck = count(&|p| p == Phase::NoPath || p == Phase::Failed);
+        let now = (planned, moving, arrived, stuck);
+        let n = phases.len();
+        if self.terminal {
+            if self
+                .last_draw
+                .is_none_or(|t| t.elapsed() >= Duration::from_millis(100))
+            {
+                eprint!(
+                    "\r\x1b[2Kplanned {planned}/{n}  moving {moving}  arrived {arrived}/{n}  \
+                     no path/failed {stuck}  sim {sim_time_s:.1} s"
+                );
+                self.last_draw = Some(Instant::now());
+            }
+        } else if self.last != Some(now) {
+            eprintln!(
+                "fleet up: planned {planned}/{n}, moving {moving}, arrived {arrived}/{n}, \
+                 no path/failed {stuck}, sim {sim_time_s:.1} s"
+            );
+        }
+        self.last = Some(now);
+    }
+
+    fn finish(&self) {
+        if self.terminal {
+            eprintln!();
+        }
+    }
+}

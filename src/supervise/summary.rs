@@ -1,0 +1,115 @@
+//! The run summary: DESIGN.md's `fleet up --summary` contract.
+
+use serde::Serialize;
+
+use crate::map::Scenario;
+use crate::protocol::Phase;
+use crate::runtime::sim::SimResult;
+
+/// `{"robots", "reached", "collisions", "min_clearance_m", "restarts", "replans",
+/// "unreachable", "sim_time_s", "wall_s"}`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    pub robots: usize,
+    pub reached: usize,
+    pub collisions: usize,
+    /// `null` when it was never measured (no simulator result).
+    pub min_clearance_m: Option<f64>,
+    pub restarts: u32,
+    pub replans: u32,
+    /// Robot ids (1-based) that found no path to their goal.
+    pub unreachable: Vec<usize>,
+    pub sim_time_s: f64,
+    pub wall_s: f64,
+    /// Whether the simulator saw every robot finish (not part of the contract's verdict
+    /// fields, but what tells a finished run from one cut short).
+    #[serde(skip)]
+    pub completed: bool,
+}
+
+impl Summary {
+    /// From the simulator's result when there is one, else from what the supervisor saw.
+    pub fn new(
+        scenario: &Scenario,
+        sim: Option<&SimResult>,
+        phases: &[Option<Phase>],
+        wall_s: f64,
+    ) -> Self {
+        let reached_seen = phases
+            .iter()
+            .filter(|p| **p == Some(Phase::Arrived))
+            .count();
+        match sim {
+            Some(sim) => Self {
+                robots: scenario.robots.len(),
+                reached: sim
+                    .phases
+                    .iter()
+                    .filter(|p| *p == Phase::Arrived.name())
+                    .count()
+                    .max(reached_seen),
+                collisions: sim.collisions,
+                min_clearance_m: sim.min_clearance_m.map(|c| (c * 1e4).round() / 1e4),
+                restarts: 0,
+                replans: sim.replans,
+                unreachable: sim.unreachable.clone(),
+                sim_time_s: (sim.sim_time_s * 1e3).round() / 1e3,
+                wall_s: (wall_s * 1e3).round() / 1e3,
+                completed: sim.completed,
+            },
+            None => Self {
+                robots: scenario.robots.len(),
+                reached: reached_seen,
+                collisions: 0,
+                min_clearance_m: None,
+                restarts: 0,
+                replans: 0,
+                unreachable: phases
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, p)| **p == Some(Phase::NoPath))
+                    .map(|(r, _)| r + 1)
+                    .collect(),
+                sim_time_s: 0.0,
+                wall_s: (wall_s * 1e3).round() / 1e3,
+                completed: false,
+            },
+        }
+    }
+
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_default() + "\n"
+    }
+
+    /// DESIGN.md: 0 every robot reached its goal with no collision; 3 some goal unreachable,
+    /// no collision; 1 a collision or a failure.
+    pub fn exit_code(&self) -> u8 {
+        if !self.completed
+            || self.collisions > 0
+            || self.reached + self.unreachable.len() < self.robots
+        {
+            1
+        } else if self.unreachable.is_empty() {
+            0
+        } else {
+            3
+        }
+    }
+
+    /// One line for people.
+    pub fn line(&self) -> String {
+        format!(
+            "reached {}/{}  collisions {}  min clearance {}  replans {}  unreachable {:?}  \
+             sim {:.1} s  wall {:.2} s",
+            self.reached,
+            self.robots,
+            self.collisions,
+            self.min_clearance_m
+                .map_or("-".to_string(), |c| format!("{c:.3} m")),
+            self.replans,
+            self.unreachable,
+            self.sim_time_s,
+            self.wall_s
+        )
+    }
+}

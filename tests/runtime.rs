@@ -1,0 +1,273 @@
+//! The decentralized runtime end to end: `fleet up` starts the real `fleet-sim` and
+//! `fleet-robot` binaries. Every test runs in its own run namespace (its own run directory,
+//! iceoryx2 prefix and root path), so the tests run in parallel; a guard kills what a test
+//! started and removes the run's shared memory, also when the test fails.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use fleet::bus::RunNamespace;
+
+const FLEET: &str = env!("CARGO_BIN_EXE_fleet");
+const FLEET_ROBOT: &str = env!("CARGO_BIN_EXE_fleet-robot");
+/// Runs take seconds; the deadline only stops a hung test.
+const DEADLINE: Duration = Duration::from_secs(300);
+
+fn repo(path: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
+}
+
+/// One test's run: a unique name and base directory; kills and cleans up on drop.
+struct Run {
+    name: String,
+    base: PathBuf,
+    child: Option<Child>,
+}
+
+impl Run {
+    fn new(test: &str) -> Self {
+        static COUNTER: AtomicUsize = AtomicUsize::new(0);
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let name = format!("t-{test}-{}-{n}", std::process::id());
+        let base = std::env::temp_dir().join(format!("fleet-test-{}-{n}", std::process::id()));
+        std::fs::create_dir_all(&base).unwrap();
+        Self {
+            name,
+            base,
+            child: None,
+        }
+    }
+
+    fn file(&self, name: &str) -> PathBuf {
+        self.base.join(name)
+    }
+
+    /// Starts `fleet up` with `args` in this run's namespace.
+    fn up(&mut self, args: &[&str]) -> &mut Self {
+        let child = Command::new(FLEET)
+            .arg("up")
+            .args(args)
+            .arg("--run")
+            .arg(&self.name)
+            .env("FLEET_RUN_DIR", &self.base)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        self.child = Some(child);
+        self
+    }
+
+    /// Waits for the run to end, up to [`DEADLINE`]; returns its exit status and stderr.
+    fn wait(&mut self) -> (ExitStatus, String) {
+        let child = self.child.as_mut().unwrap();
+        let started = Instant::now();
+        let status = loop {
+            if let Some(status) = child.try_wait().unwrap() {
+                break status;
+            }
+            assert!(started.elapsed() < DEADLINE, "the run did not end in time");
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        let mut stderr = String::new();
+        use std::io::Read;
+        if let Some(mut e) = child.stderr.take() {
+            e.read_to_string(&mut stderr).unwrap();
+        }
+        (status, stderr)
+    }
+
+    fn summary(&self) -> serde_json::Value {
+        let text = std::fs::read_to_string(self.file("summary.json")).unwrap();
+        serde_json::from_str(&text).unwrap()
+    }
+}
+
+impl Drop for Run {
+    fn drop(&mut self) {
+        if let Some(child) = &mut self.child {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+        if let Ok(ns) = RunNamespace::in_base(&self.base, &self.name) {
+            ns.remove();
+        }
+        let _ = std::fs::remove_dir_all(&self.base);
+    }
+}
+
+/// Runs `config` at a high speed; returns the exit code and the summary.
+fn run_config(test: &str, config: &str, extra: &[&str]) -> (i32, serde_json::Value, Run) {
+    let mut run = Run::new(test);
+    let summary = run.file("summary.json");
+    let trace = run.file("run.trace");
+    let config = repo(config);
+    let mut args = vec![
+        config.to_str().unwrap(),
+        "--speed",
+        "25",
+        "--summary",
+        summary.to_str().unwrap(),
+        "--trace",
+        trace.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    run.up(&args);
+    let (status, stderr) = run.wait();
+    let code = status.code().unwrap_or(-1);
+    assert!(
+        run.file("summary.json").exists(),
+        "no summary; exit {code}; stderr:\n{stderr}"
+    );
+    let ns = RunNamespace::in_base(&run.base, &run.name).unwrap();
+    assert!(
+        ns.shm_files().is_empty(),
+        "fleet up left shared memory behind"
+    );
+    let summary = run.summary();
+    (code, summary, run)
+}
+
+/// The final epoch's path of every robot, as the simulator received them.
+fn published_paths(run: &Run, robots: usize) -> Vec<Vec<[u32; 2]>> {
+    let trace = fleet::sim::read_trace(&run.file("run.trace")).unwrap();
+    let mut paths = vec![(0u32, Vec::new()); robots];
+    for p in &trace.plans {
+        let slot = &mut paths[p.robot - 1];
+        if p.epoch >= slot.0 {
+            *slot = (p.epoch, p.cells.clone());
+        }
+    }
+    paths.into_iter().map(|(_, c)| c).collect()
+}
+
+/// `fleet plan`'s paths for the same instance (an unsolved robot: its start cell).
+fn planned_paths(args: &[&str]) -> Vec<Vec<[u32; 2]>> {
+    let out = Command::new(FLEET)
+        .arg("plan")
+        .args(args)
+        .args(["--out", "-"])
+        .output()
+        .unwrap();
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    serde_json::from_value(json["paths"].clone()).unwrap()
+}
+
+fn same_paths(published: &[Vec<[u32; 2]>], planned: &[Vec<[u32; 2]>]) {
+    assert_eq!(published.len(), planned.len());
+    for (r, (a, b)) in published.iter().zip(planned).enumerate() {
+        // A no-path record has no cells in the trace; fleet plan writes the start cell.
+        if a.is_empty() {
+            assert_eq!(b.len(), 1, "robot {} has no path only on the bus", r + 1);
+        } else {
+            assert_eq!(
+                a,
+                b,
+                "robot {}'s published path differs from fleet plan",
+                r + 1
+            );
+        }
+    }
+}
+
+#[test]
+fn maze1_every_robot_arrives_and_the_paths_are_fleet_plans() {
+    let (code, s, run) = run_config("maze1", "configs/maze1.toml", &[]);
+    assert_eq!(code, 0, "{s}");
+    assert_eq!(s["robots"], 3);
+    assert_eq!(s["reached"], 3);
+    assert_eq!(s["collisions"], 0);
+    assert!(s["min_clearance_m"].as_f64().unwrap() > 0.0);
+    for key in ["restarts", "replans", "unreachable", "sim_time_s", "wall_s"] {
+        assert!(s.get(key).is_some(), "summary lacks {key}");
+    }
+    let planned = planned_paths(&[repo("configs/maze1.toml").to_str().unwrap()]);
+    same_paths(&published_paths(&run, 3), &planned);
+}
+
+#[test]
+fn maze2_robot_2_waits_and_follows_robot_1() {
+    let (code, s, run) = run_config("maze2", "configs/maze2.toml", &[]);
+    assert_eq!(code, 0, "{s}");
+    assert_eq!(s["reached"], 2);
+    assert_eq!(s["collisions"], 0);
+    let paths = published_paths(&run, 2);
+    // Robot 2 waits at its start, then enters the corridor cells after robot 1 has passed.
+    assert_eq!(
+        paths[1][0], paths[1][1],
+        "robot 2 does not wait: {:?}",
+        paths[1]
+    );
+    let corridor = |c: &[u32; 2]| c[1] == 2 && (3..=8).contains(&c[0]);
+    for cell in paths[0].iter().filter(|c| corridor(c)) {
+        let t1 = paths[0].iter().position(|c| c == cell).unwrap();
+        let t2 = paths[1].iter().position(|c| c == cell).unwrap();
+        assert!(
+            t2 > t1,
+            "robot 2 is in {cell:?} at {t2}, before robot 1 at {t1}"
+        );
+    }
+}
+
+#[test]
+fn blocked_reports_the_unreachable_robot_and_exits_3() {
+    let (code, s, _run) = run_config("blocked", "configs/blocked.toml", &[]);
+    assert_eq!(code, 3, "{s}");
+    assert_eq!(s["unreachable"], serde_json::json!([1]));
+    assert_eq!(s["reached"], 2);
+    assert_eq!(s["collisions"], 0);
+}
+
+#[test]
+fn random_32_robots_arrive_with_fleet_plans_paths() {
+    let (code, s, run) = run_config("random32", "configs/random-32-32-10-32.toml", &[]);
+    assert_eq!(code, 0, "{s}");
+    assert_eq!(s["reached"], 32);
+    assert_eq!(s["collisions"], 0);
+    let map = repo("../shared/benchmarks/maps/random-32-32-10.map");
+    let scen = repo("../shared/benchmarks/scen/random-32-32-10-random-1.scen");
+    let planned = planned_paths(&[
+        "--map",
+        map.to_str().unwrap(),
+        "--scen",
+        scen.to_str().unwrap(),
+        "--agents",
+        "32",
+    ]);
+    same_paths(&published_paths(&run, 32), &planned);
+}
+
+#[test]
+fn warehouse_64_robots_arrive_without_collision() {
+    let (code, s, _run) = run_config("warehouse64", "configs/warehouse-64.toml", &[]);
+    assert_eq!(code, 0, "{s}");
+    assert_eq!(s["reached"], 64);
+    assert_eq!(s["collisions"], 0);
+}
+
+#[test]
+fn bad_input_is_one_line_and_exit_2() {
+    let mut run = Run::new("bad");
+    let missing = run.file("missing.toml");
+    run.up(&[missing.to_str().unwrap()]);
+    let (status, stderr) = run.wait();
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(!stderr.contains("panicked"));
+
+    let out = Command::new(FLEET_ROBOT)
+        .args(["--run", "bad/name", "--id", "1"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let out = Command::new(FLEET_ROBOT)
+        .args(["--run", &run.name, "--id", "9"])
+        .env("FLEET_RUN_DIR", &run.base)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("robot id 9"), "{stderr}");
+}
