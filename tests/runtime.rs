@@ -188,6 +188,27 @@ fn maze1_every_robot_arrives_and_the_paths_are_fleet_plans() {
 }
 
 #[test]
+fn render_dir_gets_the_figures_and_replay_of_the_run() {
+    let figures = std::env::temp_dir().join(format!("fleet-render-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&figures);
+    let dir = figures.to_str().unwrap();
+    let (code, s, _run) = run_config("render", "configs/maze1.toml", &["--render", dir]);
+    assert_eq!(code, 0, "{s}");
+    let map = std::fs::read_to_string(figures.join("map.svg")).unwrap();
+    // From a trace: each robot's plan and the path its body drove, one legend entry each.
+    assert_eq!(map.matches(r#"class="plan""#).count(), 3);
+    assert_eq!(map.matches(r#"class="driven""#).count(), 3);
+    assert_eq!(map.matches(r#"class="legend-entry""#).count(), 3);
+    let space_time = std::fs::read_to_string(figures.join("space-time.svg")).unwrap();
+    assert!(space_time.contains("<svg"));
+    let replay = std::fs::read_to_string(figures.join("replay.html")).unwrap();
+    assert!(
+        replay.contains("<script") && !replay.contains("http://") && !replay.contains("https://")
+    );
+    let _ = std::fs::remove_dir_all(&figures);
+}
+
+#[test]
 fn maze2_robot_2_waits_and_follows_robot_1() {
     let (code, s, run) = run_config("maze2", "configs/maze2.toml", &[]);
     assert_eq!(code, 0, "{s}");
