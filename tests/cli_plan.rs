@@ -24,12 +24,26 @@ fn benchmarks() -> PathBuf {
     dir
 }
 
-/// A fresh directory for one test's files.
-fn scratch(name: &str) -> PathBuf {
+/// A fresh directory for one test's files, removed when the test ends (also on failure).
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn join(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn scratch(name: &str) -> Scratch {
     let dir = std::env::temp_dir().join(format!("fleet-cli-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    dir
+    Scratch(dir)
 }
 
 fn run(cmd: &mut Command) -> Output {
@@ -64,7 +78,8 @@ fn assert_valid(instance: &[&Path], solution: &Path, extra: &[&str]) {
 /// Plans `configs/NAME.toml`, checks the exit code and the solution with `fleet validate`,
 /// and returns the summary line and the solution.
 fn plan_config(name: &str, expected_exit: i32) -> (String, serde_json::Value) {
-    let out_file = scratch(name).join(format!("{name}.json"));
+    let dir = scratch(name);
+    let out_file = dir.join(&format!("{name}.json"));
     let config = format!("configs/{name}.toml");
     let out = run(fleet()
         .args(["plan", &config, "--out"])
@@ -228,7 +243,7 @@ fn same_input_same_output_byte_for_byte() {
     let dir = scratch("determinism");
     let mut outputs = Vec::new();
     for i in 0..2 {
-        let file = dir.join(format!("run{i}.json"));
+        let file = dir.join(&format!("run{i}.json"));
         let out = run(fleet()
             .arg("plan")
             .arg("--map")

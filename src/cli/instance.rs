@@ -23,11 +23,7 @@ pub struct LoadedInstance {
 impl LoadedInstance {
     pub fn from_scenario(scenario: Scenario) -> Self {
         let grid = scenario.grid.clone();
-        let obstacles = scenario
-            .obstacles
-            .iter()
-            .map(|o| o.cells_per_step().iter().map(|&c| grid.index(c)).collect())
-            .collect();
+        let obstacles = scenario.obstacle_paths();
         let map = match &scenario.map_source {
             MapSource::File(p) => p.display().to_string(),
             MapSource::Inline => scenario.name.clone(),

@@ -48,6 +48,18 @@ impl CliError {
     }
 }
 
+/// Logs to standard error, quiet by default (warnings only); `RUST_LOG` raises it. Every
+/// fleet binary calls this first, so all processes of a run log alike.
+pub fn init_logging() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+}
+
 /// Writes `text` to `path`, or to standard output for `-`.
 pub(crate) fn write_output(path: &std::path::Path, text: &str) -> Result<(), CliError> {
     if path.as_os_str() == "-" {

@@ -174,6 +174,14 @@ impl Scenario {
             .collect()
     }
 
+    /// The scripted obstacles as cell indices per step, as the planners reserve them.
+    pub fn obstacle_paths(&self) -> Vec<Vec<super::CellIndex>> {
+        self.obstacles
+            .iter()
+            .map(|o| o.cells_per_step().iter().map(|&c| self.grid.index(c)).collect())
+            .collect()
+    }
+
     /// Robot indices (0-based, file order) from the highest priority to the lowest.
     pub fn priority_order(&self) -> Vec<usize> {
         let mut order: Vec<usize> = (0..self.robots.len()).collect();

@@ -115,11 +115,7 @@ impl Agent {
             });
         }
         let grid = scenario.grid.clone();
-        let obstacles = scenario
-            .obstacles
-            .iter()
-            .map(|o| o.cells_per_step().iter().map(|&c| grid.index(c)).collect())
-            .collect();
+        let obstacles = scenario.obstacle_paths();
         Ok(Self {
             me: id - 1,
             problem: Problem {
