@@ -178,7 +178,12 @@ impl Scenario {
     pub fn obstacle_paths(&self) -> Vec<Vec<super::CellIndex>> {
         self.obstacles
             .iter()
-            .map(|o| o.cells_per_step().iter().map(|&c| self.grid.index(c)).collect())
+            .map(|o| {
+                o.cells_per_step()
+                    .iter()
+                    .map(|&c| self.grid.index(c))
+                    .collect()
+            })
             .collect()
     }
 
