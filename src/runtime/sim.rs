@@ -24,6 +24,13 @@ use super::{enter_run, load_scenario, log_rejected, RuntimeError, Validation};
 const HOLD_PUBLISH: Duration = Duration::from_millis(100);
 /// After the run is over, the last sample is re-sent this long so that every process sees it.
 const LINGER: Duration = Duration::from_millis(300);
+/// The clock steps in lockstep with the robots: a tick follows only when every robot still
+/// driving has answered the last world sample with a wheel command, so a robot process that
+/// the OS runs late (a loaded machine, hundreds of processes on two cores) slows the run
+/// instead of drifting behind its neighbours. A robot that has not answered after this much
+/// wall time (hung, paused or dead) no longer holds the clock; its body runs on its last
+/// command until the watchdog stops it.
+const LOCKSTEP_GRACE: Duration = Duration::from_millis(250);
 
 /// What `fleet-sim` is told.
 #[derive(Debug, Clone)]
@@ -104,12 +111,19 @@ fn simulate(
     let mut over_since: Option<Instant> = None;
     let mut failure = None;
     let mut bodies = vec![BodyPose::default(); n];
+    // Per robot: the sim time of the newest wheel command it sent.
+    let mut answered_s = vec![f64::NEG_INFINITY; n];
+    let mut last_step = Instant::now();
 
     run_loop(
-        &[status_in.listener(), paths_in.listener()],
+        &[
+            status_in.listener(),
+            paths_in.listener(),
+            wheels_in.listener(),
+        ],
         Some(interval),
         interval.min(HOLD_PUBLISH),
-        |wake| {
+        |_wake| {
             let mut step = || -> Result<Flow, RuntimeError> {
                 world_out.update_connections()?;
                 paths_in.drain(|header, cells| {
@@ -154,6 +168,7 @@ fn simulate(
                 let now_s = world.time_s();
                 wheels_in.drain(|w| match validate_wheels(&w, n) {
                     Ok(r) => {
+                        answered_s[r] = answered_s[r].max(w.sim_time_s);
                         let speeds = WheelSpeeds::new(w.left_rad_s, w.right_rad_s);
                         if let Err(e) = world.set_wheels(r, speeds, w.sim_time_s) {
                             tracing::warn!(error = %e, "ignored a wheel command");
@@ -162,15 +177,28 @@ fn simulate(
                     Err(e) => log_rejected("wheels", &e),
                 })?;
                 let ready = |p: &Option<Phase>| p.is_some_and(|p| p >= Phase::Executing);
+                let mut just_started = false;
                 if !running && phases.iter().all(ready) {
                     running = true;
+                    just_started = true;
+                    // The robots answer the first running sample; the grace counts from it.
+                    last_step = Instant::now();
                     tracing::info!(robots = n, "every robot has its plan; the clock starts");
                 }
                 let all_final = phases.iter().all(|p| p.is_some_and(Phase::is_final));
                 if all_final && over_since.is_none() {
                     over_since = Some(Instant::now());
                 }
-                if running && wake.ticked && over_since.is_none() {
+                let driving = |i: usize| phases[i].is_some_and(|p| !p.is_final());
+                let all_answered =
+                    (0..n).all(|i| !driving(i) || answered_s[i] >= world.time_s() - 1e-9);
+                let since_step = last_step.elapsed();
+                let step_now = running
+                    && over_since.is_none()
+                    && since_step >= interval
+                    && (all_answered || since_step >= LOCKSTEP_GRACE);
+                if step_now {
+                    last_step = Instant::now();
                     let events = world.step(tick_s);
                     for e in &events {
                         if e.is_collision() {
@@ -181,7 +209,7 @@ fn simulate(
                     recorder.offer_frame(&world);
                 }
                 let hold_due = last_publish.is_none_or(|t| t.elapsed() >= HOLD_PUBLISH);
-                if (running && wake.ticked) || hold_due || over_since.is_some() {
+                if step_now || just_started || hold_due || over_since.is_some() {
                     for (i, (b, p)) in bodies.iter_mut().zip(world.poses()).enumerate() {
                         *b = BodyPose {
                             x_m: p.x_m,
