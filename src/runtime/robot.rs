@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use crate::bus::{run_loop, Bus, Flow, Ipc, LoopEnd};
+use crate::bus::{run_until_error, Bus, Flow, Ipc, LoopEnd};
 use crate::control::Pose;
 use crate::map::Scenario;
 use crate::plan::PlanSettings;
@@ -83,145 +83,131 @@ fn drive(
     let mut last_control_s: Option<f64> = None;
     let mut heartbeat = 0u64;
     let mut last_status_wall: Option<Instant> = None;
-    let mut failure: Option<RuntimeError> = None;
     let mut last_connect: Option<Instant> = None;
     let grid = &scenario.grid;
 
-    let end = run_loop(
+    let end = run_until_error(
         &[paths_in.listener(), world_in.listener(), &doorbell],
         None,
         IDLE,
-        |_wake| {
-            let mut step = || -> Result<Flow, RuntimeError> {
-                // Late joiners get the history on the next call; once every 20 ms is soon
-                // enough and keeps the planning chain's hops short.
-                if last_connect.is_none_or(|t: Instant| t.elapsed() >= CONNECT_EVERY) {
-                    paths_out.update_connections()?;
-                    status_out.update_connections()?;
-                    last_connect = Some(Instant::now());
+        |_wake| -> Result<Flow, RuntimeError> {
+            // Late joiners get the history on the next call; once every 20 ms is soon
+            // enough and keeps the planning chain's hops short.
+            if last_connect.is_none_or(|t: Instant| t.elapsed() >= CONNECT_EVERY) {
+                paths_out.update_connections()?;
+                status_out.update_connections()?;
+                last_connect = Some(Instant::now());
+            }
+            paths_in.drain(|header, cells| {
+                let newest = (header.robot as usize)
+                    .checked_sub(1)
+                    .and_then(|r| (r < n).then(|| agent.newest_epoch_of(r)))
+                    .flatten();
+                match validate_path(header, cells, &validation.context(), newest) {
+                    Ok(p) => agent.on_path(p),
+                    Err(e) => log_rejected("path", &e),
                 }
-                paths_in.drain(|header, cells| {
-                    let newest = (header.robot as usize)
-                        .checked_sub(1)
-                        .and_then(|r| (r < n).then(|| agent.newest_epoch_of(r)))
-                        .flatten();
-                    match validate_path(header, cells, &validation.context(), newest) {
-                        Ok(p) => agent.on_path(p),
-                        Err(e) => log_rejected("path", &e),
-                    }
-                })?;
-                status_in.drain(|s| {
-                    let newest = (s.robot as usize)
-                        .checked_sub(1)
-                        .and_then(|r| (r < n).then(|| agent.newest_status_epoch_of(r)))
-                        .flatten();
-                    match validate_status(&s, n, newest) {
-                        Ok(s) => agent.on_status(s),
-                        Err(e) => log_rejected("status", &e),
-                    }
-                })?;
-                world_in.drain(|header, bodies| match validate_world(header, bodies, n) {
-                    Ok(()) => {
-                        world.header = *header;
-                        world.bodies.clear();
-                        world.bodies.extend_from_slice(bodies);
-                        fresh_world = true;
-                        last_world_wall = Some(Instant::now());
-                    }
-                    Err(e) => log_rejected("world", &e),
-                })?;
-                let now_s = world.header.sim_time_s;
-                let running = world.header.flags & WORLD_CLOCK_RUNNING != 0;
-                let due = last_control_s.is_none_or(|t| now_s - t >= 0.5 * control_period_s);
-                let pose = (fresh_world && running && due).then(|| {
-                    let b = world.bodies[me - 1];
-                    Pose::new(b.x_m, b.y_m, b.heading_rad)
-                });
-                if pose.is_some() {
-                    last_control_s = Some(now_s);
-                    fresh_world = false;
+            })?;
+            status_in.drain(|s| {
+                let newest = (s.robot as usize)
+                    .checked_sub(1)
+                    .and_then(|r| (r < n).then(|| agent.newest_status_epoch_of(r)))
+                    .flatten();
+                match validate_status(&s, n, newest) {
+                    Ok(s) => agent.on_status(s),
+                    Err(e) => log_rejected("status", &e),
                 }
-                if options.wait_for_sim && last_world_wall.is_none() {
-                    let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= HEARTBEAT);
-                    if heartbeat_due {
-                        heartbeat += 1;
-                        status_out.send(agent.status(heartbeat, now_s).to_wire())?;
-                        last_status_wall = Some(Instant::now());
-                    }
-                    return Ok(Flow::Continue);
+            })?;
+            world_in.drain(|header, bodies| match validate_world(header, bodies, n) {
+                Ok(()) => {
+                    world.header = *header;
+                    world.bodies.clear();
+                    world.bodies.extend_from_slice(bodies);
+                    fresh_world = true;
+                    last_world_wall = Some(Instant::now());
                 }
-                let actions = agent.step(now_s, pose);
-                if let Some(p) = &actions.publish {
-                    let cells: Vec<WireCell> = p
-                        .cells
-                        .iter()
-                        .map(|&c| WireCell::from_cell(grid.cell(c)))
-                        .collect();
-                    let header = PathHeader {
-                        robot: me as u32,
-                        priority: scenario.robots[me - 1].priority,
-                        epoch: p.epoch,
-                        len: cells.len() as u32,
-                        t0_s: p.t0_s,
-                        flags: if p.no_path { PATH_NO_PATH } else { 0 },
-                        _reserved: 0,
-                    };
-                    paths_out.send_slice_quietly(header, &cells)?;
-                    match agent.successor() {
-                        Some(next) => {
-                            if let std::collections::hash_map::Entry::Vacant(e) = bells.entry(next)
-                            {
-                                e.insert(bus.doorbell(next + 1)?);
-                            }
-                            bells[&next].ring()?;
-                        }
-                        None => paths_out.wake_all()?,
-                    }
-                    tracing::info!(
-                        robot = me,
-                        epoch = p.epoch,
-                        cells = cells.len(),
-                        no_path = p.no_path,
-                        "published a path"
-                    );
-                }
-                if let Some(w) = actions.wheels {
-                    wheels_out.send(WheelCommand {
-                        robot: me as u32,
-                        _reserved: 0,
-                        left_rad_s: w.left_rad_s,
-                        right_rad_s: w.right_rad_s,
-                        sim_time_s: now_s,
-                    })?;
-                }
+                Err(e) => log_rejected("world", &e),
+            })?;
+            let now_s = world.header.sim_time_s;
+            let running = world.header.flags & WORLD_CLOCK_RUNNING != 0;
+            let due = last_control_s.is_none_or(|t| now_s - t >= 0.5 * control_period_s);
+            let pose = (fresh_world && running && due).then(|| {
+                let b = world.bodies[me - 1];
+                Pose::new(b.x_m, b.y_m, b.heading_rad)
+            });
+            if pose.is_some() {
+                last_control_s = Some(now_s);
+                fresh_world = false;
+            }
+            if options.wait_for_sim && last_world_wall.is_none() {
                 let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= HEARTBEAT);
-                if actions.status_changed || heartbeat_due {
+                if heartbeat_due {
                     heartbeat += 1;
                     status_out.send(agent.status(heartbeat, now_s).to_wire())?;
                     last_status_wall = Some(Instant::now());
                 }
-                if world.header.flags & WORLD_RUN_OVER != 0 {
-                    return Ok(Flow::Stop);
-                }
-                if let Some(t) = last_world_wall.filter(|t| t.elapsed() > SIM_SILENCE) {
-                    return Err(RuntimeError::SimulatorGone {
-                        seconds: t.elapsed().as_secs_f64(),
-                    });
-                }
-                Ok(Flow::Continue)
-            };
-            match step() {
-                Ok(flow) => flow,
-                Err(e) => {
-                    failure = Some(e);
-                    Flow::Stop
-                }
+                return Ok(Flow::Continue);
             }
+            let actions = agent.step(now_s, pose);
+            if let Some(p) = &actions.publish {
+                let cells: Vec<WireCell> = p
+                    .cells
+                    .iter()
+                    .map(|&c| WireCell::from_cell(grid.cell(c)))
+                    .collect();
+                let header = PathHeader {
+                    robot: me as u32,
+                    priority: scenario.robots[me - 1].priority,
+                    epoch: p.epoch,
+                    len: cells.len() as u32,
+                    t0_s: p.t0_s,
+                    flags: if p.no_path { PATH_NO_PATH } else { 0 },
+                    _reserved: 0,
+                };
+                paths_out.send_slice_quietly(header, &cells)?;
+                match agent.successor() {
+                    Some(next) => {
+                        if let std::collections::hash_map::Entry::Vacant(e) = bells.entry(next) {
+                            e.insert(bus.doorbell(next + 1)?);
+                        }
+                        bells[&next].ring()?;
+                    }
+                    None => paths_out.wake_all()?,
+                }
+                tracing::info!(
+                    robot = me,
+                    epoch = p.epoch,
+                    cells = cells.len(),
+                    no_path = p.no_path,
+                    "published a path"
+                );
+            }
+            if let Some(w) = actions.wheels {
+                wheels_out.send(WheelCommand {
+                    robot: me as u32,
+                    _reserved: 0,
+                    left_rad_s: w.left_rad_s,
+                    right_rad_s: w.right_rad_s,
+                    sim_time_s: now_s,
+                })?;
+            }
+            let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= HEARTBEAT);
+            if actions.status_changed || heartbeat_due {
+                heartbeat += 1;
+                status_out.send(agent.status(heartbeat, now_s).to_wire())?;
+                last_status_wall = Some(Instant::now());
+            }
+            if world.header.flags & WORLD_RUN_OVER != 0 {
+                return Ok(Flow::Stop);
+            }
+            if let Some(t) = last_world_wall.filter(|t| t.elapsed() > SIM_SILENCE) {
+                return Err(RuntimeError::SimulatorGone {
+                    seconds: t.elapsed().as_secs_f64(),
+                });
+            }
+            Ok(Flow::Continue)
         },
     )?;
-    if let Some(e) = failure {
-        return Err(e);
-    }
     if end == LoopEnd::Signal {
         tracing::info!(robot = me, "stopped by a signal");
     }

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use crate::bus::{run_loop, Bus, Flow, Ipc};
+use crate::bus::{run_until_error, Bus, Flow, Ipc};
 use crate::control::WheelSpeeds;
 use crate::map::Scenario;
 use crate::protocol::{
@@ -109,13 +109,12 @@ fn simulate(
     let mut running = false;
     let mut last_publish: Option<Instant> = None;
     let mut over_since: Option<Instant> = None;
-    let mut failure = None;
     let mut bodies = vec![BodyPose::default(); n];
     // Per robot: the sim time of the newest wheel command it sent.
     let mut answered_s = vec![f64::NEG_INFINITY; n];
     let mut last_step = Instant::now();
 
-    run_loop(
+    let outcome = run_until_error(
         &[
             status_in.listener(),
             paths_in.listener(),
@@ -123,143 +122,134 @@ fn simulate(
         ],
         Some(interval),
         interval.min(HOLD_PUBLISH),
-        |_wake| {
-            let mut step = || -> Result<Flow, RuntimeError> {
-                world_out.update_connections()?;
-                paths_in.drain(|header, cells| {
-                    let newest = (header.robot as usize)
-                        .checked_sub(1)
-                        .and_then(|r| path_epochs.get(r).copied().flatten());
-                    match validate_path(header, cells, &validation.context(), newest) {
-                        Ok(p) => {
-                            path_epochs[p.robot] = Some(p.epoch);
-                            no_path[p.robot] = p.no_path;
-                            let cells: Vec<_> = if p.no_path {
-                                Vec::new()
-                            } else {
-                                p.cells.iter().map(|&c| scenario.grid.cell(c)).collect()
-                            };
-                            recorder.record_plan(p.robot + 1, p.epoch, p.t0_s, &cells);
-                        }
-                        Err(e) => log_rejected("path", &e),
-                    }
-                })?;
-                status_in.drain(|s| {
-                    let newest = (s.robot as usize)
-                        .checked_sub(1)
-                        .and_then(|r| status_epochs.get(r).copied().flatten());
-                    match validate_status(&s, n, newest) {
-                        Ok(s) => {
-                            if phases[s.robot] != Some(s.phase) {
-                                tracing::info!(
-                                    robot = s.robot + 1,
-                                    phase = s.phase.name(),
-                                    t = world.time_s(),
-                                    "robot phase"
-                                );
-                            }
-                            phases[s.robot] = Some(s.phase);
-                            status_epochs[s.robot] = Some(s.epoch);
-                            recorder.set_waiting(s.robot, s.waiting);
-                        }
-                        Err(e) => log_rejected("status", &e),
-                    }
-                })?;
-                let now_s = world.time_s();
-                wheels_in.drain(|w| match validate_wheels(&w, n) {
-                    Ok(r) => {
-                        answered_s[r] = answered_s[r].max(w.sim_time_s);
-                        let speeds = WheelSpeeds::new(w.left_rad_s, w.right_rad_s);
-                        if let Err(e) = world.set_wheels(r, speeds, w.sim_time_s) {
-                            tracing::warn!(error = %e, "ignored a wheel command");
-                        }
-                    }
-                    Err(e) => log_rejected("wheels", &e),
-                })?;
-                let ready = |p: &Option<Phase>| p.is_some_and(|p| p >= Phase::Executing);
-                let mut just_started = false;
-                if !running && phases.iter().all(ready) {
-                    running = true;
-                    just_started = true;
-                    // The robots answer the first running sample; the grace counts from it.
-                    last_step = Instant::now();
-                    tracing::info!(robots = n, "every robot has its plan; the clock starts");
-                }
-                let all_final = phases.iter().all(|p| p.is_some_and(Phase::is_final));
-                if all_final && over_since.is_none() {
-                    over_since = Some(Instant::now());
-                }
-                let driving = |i: usize| phases[i].is_some_and(|p| !p.is_final());
-                let all_answered =
-                    (0..n).all(|i| !driving(i) || answered_s[i] >= world.time_s() - 1e-9);
-                let since_step = last_step.elapsed();
-                let step_now = running
-                    && over_since.is_none()
-                    && since_step >= interval
-                    && (all_answered || since_step >= LOCKSTEP_GRACE);
-                if step_now {
-                    last_step = Instant::now();
-                    let events = world.step(tick_s);
-                    for e in &events {
-                        if e.is_collision() {
-                            tracing::warn!(event = ?e.kind, t = now_s, "collision");
-                        }
-                    }
-                    recorder.record_sim_events(&events);
-                    recorder.offer_frame(&world);
-                }
-                let hold_due = last_publish.is_none_or(|t| t.elapsed() >= HOLD_PUBLISH);
-                if step_now || just_started || hold_due || over_since.is_some() {
-                    for (i, (b, p)) in bodies.iter_mut().zip(world.poses()).enumerate() {
-                        *b = BodyPose {
-                            x_m: p.x_m,
-                            y_m: p.y_m,
-                            heading_rad: p.heading_rad,
-                            flags: if world.is_stopped_by_watchdog(i) {
-                                BODY_WATCHDOG_STOPPED
-                            } else {
-                                0
-                            },
-                            _reserved: 0,
-                        };
-                    }
-                    let clearance = world.min_clearance_m();
-                    let header = WorldHeader {
-                        sim_time_s: world.time_s(),
-                        tick: world.tick(),
-                        min_clearance_m: if clearance.is_finite() {
-                            clearance
+        |_wake| -> Result<Flow, RuntimeError> {
+            world_out.update_connections()?;
+            paths_in.drain(|header, cells| {
+                let newest = (header.robot as usize)
+                    .checked_sub(1)
+                    .and_then(|r| path_epochs.get(r).copied().flatten());
+                match validate_path(header, cells, &validation.context(), newest) {
+                    Ok(p) => {
+                        path_epochs[p.robot] = Some(p.epoch);
+                        no_path[p.robot] = p.no_path;
+                        let cells: Vec<_> = if p.no_path {
+                            Vec::new()
                         } else {
-                            -1.0
+                            p.cells.iter().map(|&c| scenario.grid.cell(c)).collect()
+                        };
+                        recorder.record_plan(p.robot + 1, p.epoch, p.t0_s, &cells);
+                    }
+                    Err(e) => log_rejected("path", &e),
+                }
+            })?;
+            status_in.drain(|s| {
+                let newest = (s.robot as usize)
+                    .checked_sub(1)
+                    .and_then(|r| status_epochs.get(r).copied().flatten());
+                match validate_status(&s, n, newest) {
+                    Ok(s) => {
+                        if phases[s.robot] != Some(s.phase) {
+                            tracing::info!(
+                                robot = s.robot + 1,
+                                phase = s.phase.name(),
+                                t = world.time_s(),
+                                "robot phase"
+                            );
+                        }
+                        phases[s.robot] = Some(s.phase);
+                        status_epochs[s.robot] = Some(s.epoch);
+                        recorder.set_waiting(s.robot, s.waiting);
+                    }
+                    Err(e) => log_rejected("status", &e),
+                }
+            })?;
+            let now_s = world.time_s();
+            wheels_in.drain(|w| match validate_wheels(&w, n) {
+                Ok(r) => {
+                    answered_s[r] = answered_s[r].max(w.sim_time_s);
+                    let speeds = WheelSpeeds::new(w.left_rad_s, w.right_rad_s);
+                    if let Err(e) = world.set_wheels(r, speeds, w.sim_time_s) {
+                        tracing::warn!(error = %e, "ignored a wheel command");
+                    }
+                }
+                Err(e) => log_rejected("wheels", &e),
+            })?;
+            let ready = |p: &Option<Phase>| p.is_some_and(|p| p >= Phase::Executing);
+            let mut just_started = false;
+            if !running && phases.iter().all(ready) {
+                running = true;
+                just_started = true;
+                // The robots answer the first running sample; the grace counts from it.
+                last_step = Instant::now();
+                tracing::info!(robots = n, "every robot has its plan; the clock starts");
+            }
+            let all_final = phases.iter().all(|p| p.is_some_and(Phase::is_final));
+            if all_final && over_since.is_none() {
+                over_since = Some(Instant::now());
+            }
+            let driving = |i: usize| phases[i].is_some_and(|p| !p.is_final());
+            let all_answered =
+                (0..n).all(|i| !driving(i) || answered_s[i] >= world.time_s() - 1e-9);
+            let since_step = last_step.elapsed();
+            let step_now = running
+                && over_since.is_none()
+                && since_step >= interval
+                && (all_answered || since_step >= LOCKSTEP_GRACE);
+            if step_now {
+                last_step = Instant::now();
+                let events = world.step(tick_s);
+                for e in &events {
+                    if e.is_collision() {
+                        tracing::warn!(event = ?e.kind, t = now_s, "collision");
+                    }
+                }
+                recorder.record_sim_events(&events);
+                recorder.offer_frame(&world);
+            }
+            let hold_due = last_publish.is_none_or(|t| t.elapsed() >= HOLD_PUBLISH);
+            if step_now || just_started || hold_due || over_since.is_some() {
+                for (i, (b, p)) in bodies.iter_mut().zip(world.poses()).enumerate() {
+                    *b = BodyPose {
+                        x_m: p.x_m,
+                        y_m: p.y_m,
+                        heading_rad: p.heading_rad,
+                        flags: if world.is_stopped_by_watchdog(i) {
+                            BODY_WATCHDOG_STOPPED
+                        } else {
+                            0
                         },
-                        robots: n as u32,
-                        flags: (u32::from(running) * WORLD_CLOCK_RUNNING)
-                            | (u32::from(over_since.is_some()) * WORLD_RUN_OVER),
-                        collisions: world.collisions() as u32,
                         _reserved: 0,
                     };
-                    world_out.send_slice(header, &bodies)?;
-                    last_publish = Some(Instant::now());
                 }
-                if over_since.is_some_and(|t| t.elapsed() >= LINGER) {
-                    return Ok(Flow::Stop);
-                }
-                if world.time_s() > options.max_sim_time_s {
-                    return Err(RuntimeError::SimTimeLimit {
-                        seconds: options.max_sim_time_s,
-                    });
-                }
-                Ok(Flow::Continue)
-            };
-            match step() {
-                Ok(flow) => flow,
-                Err(e) => {
-                    failure = Some(e);
-                    Flow::Stop
-                }
+                let clearance = world.min_clearance_m();
+                let header = WorldHeader {
+                    sim_time_s: world.time_s(),
+                    tick: world.tick(),
+                    min_clearance_m: if clearance.is_finite() {
+                        clearance
+                    } else {
+                        -1.0
+                    },
+                    robots: n as u32,
+                    flags: (u32::from(running) * WORLD_CLOCK_RUNNING)
+                        | (u32::from(over_since.is_some()) * WORLD_RUN_OVER),
+                    collisions: world.collisions() as u32,
+                    _reserved: 0,
+                };
+                world_out.send_slice(header, &bodies)?;
+                last_publish = Some(Instant::now());
             }
+            if over_since.is_some_and(|t| t.elapsed() >= LINGER) {
+                return Ok(Flow::Stop);
+            }
+            if world.time_s() > options.max_sim_time_s {
+                return Err(RuntimeError::SimTimeLimit {
+                    seconds: options.max_sim_time_s,
+                });
+            }
+            Ok(Flow::Continue)
         },
-    )?;
+    );
     let completed = over_since.is_some();
     let result = SimResult {
         collisions: world.collisions(),
@@ -280,8 +270,6 @@ fn simulate(
             message: e.to_string(),
         })?;
     }
-    match failure {
-        Some(e) => Err(e),
-        None => Ok(result),
-    }
+    // The trace is written first, so a failed run still leaves its record.
+    outcome.map(|_| result)
 }

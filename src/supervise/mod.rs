@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use crate::bus::{run_loop, Bus, Flow, Ipc, LoopEnd, RunNamespace};
+use crate::bus::{run_until_error, Bus, Flow, Ipc, LoopEnd, RunNamespace};
 use crate::map::Scenario;
 use crate::protocol::{validate_status, Phase, RunShape, WORLD_RUN_OVER};
 use crate::runtime::sim::SimResult;
@@ -140,7 +140,6 @@ pub fn up(
     let mut run_over = false;
     let mut ending = Ending::Completed;
     let mut progress = Progress::new(options.progress);
-    let mut failure = None;
     let mut sim_spawned = !options.gate;
     let mut timings = Timings {
         robots: n,
@@ -149,7 +148,7 @@ pub fn up(
     let mut first_world: Option<Instant> = None;
     let mut path_arrivals: Vec<Option<(u32, Instant)>> = vec![None; n];
     let mut rss_taken = false;
-    let end = run_loop(
+    let end = run_until_error(
         &[
             status_in.listener(),
             world_in.listener(),
@@ -157,73 +156,62 @@ pub fn up(
         ],
         None,
         Duration::from_millis(100),
-        |_| {
-            let mut step = || -> Result<Flow, RuntimeError> {
-                status_in.drain(|s| {
-                    let newest = (s.robot as usize)
-                        .checked_sub(1)
-                        .and_then(|r| epochs.get(r).copied().flatten());
-                    match validate_status(&s, n, newest) {
-                        Ok(s) => {
-                            phases[s.robot] = Some(s.phase);
-                            epochs[s.robot] = Some(s.epoch);
-                        }
-                        Err(e) => log_rejected("status", &e),
+        |_| -> Result<Flow, RuntimeError> {
+            status_in.drain(|s| {
+                let newest = (s.robot as usize)
+                    .checked_sub(1)
+                    .and_then(|r| epochs.get(r).copied().flatten());
+                match validate_status(&s, n, newest) {
+                    Ok(s) => {
+                        phases[s.robot] = Some(s.phase);
+                        epochs[s.robot] = Some(s.epoch);
                     }
-                })?;
-                world_in.drain(|h, _| {
-                    sim_time_s = h.sim_time_s;
-                    run_over |= h.flags & WORLD_RUN_OVER != 0;
-                    first_world.get_or_insert_with(Instant::now);
-                })?;
-                paths_in.drain(|h, _| {
-                    let r = (h.robot as usize).wrapping_sub(1);
-                    if let Some(slot) = path_arrivals.get_mut(r) {
-                        if slot.is_none_or(|(e, _)| h.epoch >= e) {
-                            *slot = Some((h.epoch, Instant::now()));
-                        }
+                    Err(e) => log_rejected("status", &e),
+                }
+            })?;
+            world_in.drain(|h, _| {
+                sim_time_s = h.sim_time_s;
+                run_over |= h.flags & WORLD_RUN_OVER != 0;
+                first_world.get_or_insert_with(Instant::now);
+            })?;
+            paths_in.drain(|h, _| {
+                let r = (h.robot as usize).wrapping_sub(1);
+                if let Some(slot) = path_arrivals.get_mut(r) {
+                    if slot.is_none_or(|(e, _)| h.epoch >= e) {
+                        *slot = Some((h.epoch, Instant::now()));
                     }
-                })?;
-                if !sim_spawned && phases.iter().all(Option::is_some) {
-                    timings.all_connected_ms = spawned.elapsed().as_secs_f64() * 1e3;
-                    children.spawn("fleet-sim", &mut sim)?;
-                    sim_spawned = true;
                 }
-                let all_planned = phases
-                    .iter()
-                    .all(|p| p.is_some_and(|p| p >= Phase::Executing));
-                if all_planned && !rss_taken {
-                    rss_taken = true;
-                    let rss = children.robot_rss_kib();
-                    timings.rss_kib_max = rss.iter().copied().max().unwrap_or(0);
-                    timings.rss_kib_mean = rss.iter().sum::<u64>() as f64 / rss.len().max(1) as f64;
-                }
-                progress.show(&phases, sim_time_s);
-                if children.exited("fleet-sim").is_some() {
-                    if !run_over && !result_file.exists() {
-                        ending = Ending::SimulatorFailed;
-                    }
-                    return Ok(Flow::Stop);
-                }
-                if started.elapsed() > options.timeout {
-                    ending = Ending::TimedOut;
-                    return Ok(Flow::Stop);
-                }
-                Ok(Flow::Continue)
-            };
-            match step() {
-                Ok(flow) => flow,
-                Err(e) => {
-                    failure = Some(e);
-                    Flow::Stop
-                }
+            })?;
+            if !sim_spawned && phases.iter().all(Option::is_some) {
+                timings.all_connected_ms = spawned.elapsed().as_secs_f64() * 1e3;
+                children.spawn("fleet-sim", &mut sim)?;
+                sim_spawned = true;
             }
+            let all_planned = phases
+                .iter()
+                .all(|p| p.is_some_and(|p| p >= Phase::Executing));
+            if all_planned && !rss_taken {
+                rss_taken = true;
+                let rss = children.robot_rss_kib();
+                timings.rss_kib_max = rss.iter().copied().max().unwrap_or(0);
+                timings.rss_kib_mean = rss.iter().sum::<u64>() as f64 / rss.len().max(1) as f64;
+            }
+            progress.show(&phases, sim_time_s);
+            if children.exited("fleet-sim").is_some() {
+                if !run_over && !result_file.exists() {
+                    ending = Ending::SimulatorFailed;
+                }
+                return Ok(Flow::Stop);
+            }
+            if started.elapsed() > options.timeout {
+                ending = Ending::TimedOut;
+                return Ok(Flow::Stop);
+            }
+            Ok(Flow::Continue)
         },
-    )?;
+    );
     progress.finish();
-    if let Some(e) = failure {
-        return Err(e);
-    }
+    let end = end?;
     if end == LoopEnd::Signal {
         ending = Ending::Interrupted;
     }
