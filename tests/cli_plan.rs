@@ -46,6 +46,21 @@ fn scratch(name: &str) -> Scratch {
     Scratch(dir)
 }
 
+/// `fleet plan` on random-32-32-10-random-1 with `agents` robots, writing to `out`.
+fn plan_random(agents: usize, out: &Path, extra: &[&str]) -> Output {
+    let b = benchmarks();
+    run(fleet()
+        .arg("plan")
+        .arg("--map")
+        .arg(b.join("maps/random-32-32-10.map"))
+        .arg("--scen")
+        .arg(b.join("scen/random-32-32-10-random-1.scen"))
+        .args(["--agents", &agents.to_string()])
+        .args(extra)
+        .arg("--out")
+        .arg(out))
+}
+
 fn run(cmd: &mut Command) -> Output {
     cmd.output().expect("the fleet binary runs")
 }
@@ -147,14 +162,7 @@ fn movingai_instance_in_json_and_lacam_formats() {
     let scen = b.join("scen/random-32-32-10-random-1.scen");
     let dir = scratch("movingai");
     let out_json = dir.join("s.json");
-    let out = run(fleet()
-        .arg("plan")
-        .arg("--map")
-        .arg(&map)
-        .arg("--scen")
-        .arg(&scen)
-        .args(["--agents", "50", "--out"])
-        .arg(&out_json));
+    let out = plan_random(50, &out_json, &[]);
     assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
     let summary = text(&out.stdout);
     for field in ["solved 50/50", "soc ", "soc/lb ", "makespan ", "time "] {
@@ -182,14 +190,7 @@ fn movingai_instance_in_json_and_lacam_formats() {
     assert_valid(&[&map, &scen, Path::new("50")], &out_json, &[]);
 
     let out_lacam = dir.join("result.txt");
-    let out = run(fleet()
-        .arg("plan")
-        .arg("--map")
-        .arg(&map)
-        .arg("--scen")
-        .arg(&scen)
-        .args(["--agents", "50", "--format", "lacam", "--out"])
-        .arg(&out_lacam));
+    let out = plan_random(50, &out_lacam, &["--format", "lacam"]);
     assert_eq!(out.status.code(), Some(0));
     let lacam = std::fs::read_to_string(&out_lacam).unwrap();
     assert!(lacam.contains("agents=50\n"));
@@ -209,14 +210,7 @@ fn seed_separation_plans_pass_the_seed_checker() {
     let scen = b.join("scen/random-32-32-10-random-1.scen");
     let dir = scratch("seed");
     let out_json = dir.join("seed.json");
-    let out = run(fleet()
-        .arg("plan")
-        .arg("--map")
-        .arg(&map)
-        .arg("--scen")
-        .arg(&scen)
-        .args(["--agents", "40", "--separation", "seed", "--out"])
-        .arg(&out_json));
+    let out = plan_random(40, &out_json, &["--separation", "seed"]);
     assert!(
         matches!(out.status.code(), Some(0 | 3)),
         "{}",
@@ -237,21 +231,11 @@ fn seed_separation_plans_pass_the_seed_checker() {
 
 #[test]
 fn same_input_same_output_byte_for_byte() {
-    let b = benchmarks();
-    let map = b.join("maps/random-32-32-10.map");
-    let scen = b.join("scen/random-32-32-10-random-1.scen");
     let dir = scratch("determinism");
     let mut outputs = Vec::new();
     for i in 0..2 {
         let file = dir.join(&format!("run{i}.json"));
-        let out = run(fleet()
-            .arg("plan")
-            .arg("--map")
-            .arg(&map)
-            .arg("--scen")
-            .arg(&scen)
-            .args(["--agents", "120", "--restarts", "3", "--seed", "5", "--out"])
-            .arg(&file));
+        let out = plan_random(120, &file, &["--restarts", "3", "--seed", "5"]);
         assert!(matches!(out.status.code(), Some(0 | 3)));
         // Everything but the measured planning time is identical.
         let without_time: String = std::fs::read_to_string(&file)
