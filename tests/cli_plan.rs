@@ -353,6 +353,34 @@ fn bad_inputs_get_one_clear_line_and_exit_2() {
 }
 
 #[test]
+fn without_agents_every_scen_line_is_planned() {
+    let corpus = repo("tests/bad-inputs");
+    let out = run(fleet()
+        .args(["plan", "--map", "good.map", "--scen", "good.scen"])
+        .current_dir(&corpus));
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stdout).starts_with("solved 2/2"),
+        "{}",
+        text(&out.stdout)
+    );
+    let out = run(fleet()
+        .args([
+            "plan",
+            "--map",
+            "good.map",
+            "--scen",
+            "scen-header-only.scen",
+        ])
+        .current_dir(&corpus));
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(
+        text(&out.stderr).trim(),
+        "fleet: scen-header-only.scen: the file holds no agents"
+    );
+}
+
+#[test]
 fn bad_flags_exit_2() {
     for args in [
         vec!["plan", "--agents", "3"],

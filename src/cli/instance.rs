@@ -49,11 +49,9 @@ impl LoadedInstance {
         agents: Option<usize>,
     ) -> Result<Self, CliError> {
         let grid = map::read_map(map_path)?;
-        let agents = match agents {
-            Some(0) => return Err(CliError::Usage("--agents must be at least 1".to_string())),
-            Some(n) => n,
-            None => count_scen_agents(scen_path)?,
-        };
+        if agents == Some(0) {
+            return Err(CliError::Usage("--agents must be at least 1".to_string()));
+        }
         let tasks = map::read_scen(scen_path, &grid, agents)?;
         Ok(Self {
             order: (0..tasks.len()).collect(),
@@ -69,20 +67,6 @@ impl LoadedInstance {
             scenario: None,
         })
     }
-}
-
-/// The number of agent lines in a scen file, for when `--agents` is not given.
-fn count_scen_agents(path: &Path) -> Result<usize, CliError> {
-    let text = std::fs::read_to_string(path).map_err(|source| map::MapError::Unreadable {
-        path: path.display().to_string(),
-        source,
-    })?;
-    Ok(text
-        .lines()
-        .skip(1)
-        .filter(|l| !l.trim().is_empty())
-        .count()
-        .max(1))
 }
 
 /// Loads a TOML scenario when `scenario` is given, else the MovingAI pair, else the embedded

@@ -199,7 +199,7 @@ fn solution_goals(input: &Path, file: &SolutionFile, grid: &Grid) -> Option<Vec<
             .map_err(|e| tracing::info!(error = %e, "goals not drawn from the scenario"))
             .ok()?
     } else if let Some(scen) = &file.scen {
-        map::read_scen(&resolve(scen, input), grid, file.agents)
+        map::read_scen(&resolve(scen, input), grid, Some(file.agents))
             .map_err(|e| tracing::info!(error = %e, "goals not drawn from the scen"))
             .ok()?
     } else {

@@ -113,6 +113,8 @@ pub enum MapError {
         asked: usize,
         found: usize,
     },
+    #[error("{path}: the file holds no agents")]
+    NoAgents { path: String },
     #[error("{path}:{line}: {what} {cell} is off the {width}x{height} map")]
     OffMap {
         path: String,

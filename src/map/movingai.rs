@@ -151,8 +151,9 @@ fn header_number(
     Ok(value)
 }
 
-/// Reads the first `agents` tasks of a MovingAI `.scen` file and checks them against `grid`.
-pub fn read_scen(path: &Path, grid: &Grid, agents: usize) -> Result<Vec<Task>, MapError> {
+/// Reads the first `agents` tasks of a MovingAI `.scen` file (all of them for `None`) and
+/// checks them against `grid`.
+pub fn read_scen(path: &Path, grid: &Grid, agents: Option<usize>) -> Result<Vec<Task>, MapError> {
     parse_scen(&read_text(path)?, &path.display().to_string(), grid, agents)
 }
 
@@ -162,7 +163,7 @@ pub fn parse_scen(
     text: &str,
     origin: &str,
     grid: &Grid,
-    agents: usize,
+    agents: Option<usize>,
 ) -> Result<Vec<Task>, MapError> {
     let err_path = || origin.to_string();
     let mut lines = numbered_lines(text);
@@ -183,9 +184,9 @@ pub fn parse_scen(
             })
         }
     }
-    let mut tasks = Vec::with_capacity(agents);
+    let mut tasks = Vec::with_capacity(agents.unwrap_or(0));
     for (line, content) in lines {
-        if tasks.len() == agents {
+        if Some(tasks.len()) == agents {
             break;
         }
         if content.trim().is_empty() {
@@ -228,14 +229,15 @@ pub fn parse_scen(
         tasks.push(Task { start, goal });
         check_task(grid, &tasks, origin, (line, line))?;
     }
-    if tasks.len() < agents {
-        return Err(MapError::NotEnoughAgents {
+    match agents {
+        Some(asked) if tasks.len() < asked => Err(MapError::NotEnoughAgents {
             path: err_path(),
-            asked: agents,
+            asked,
             found: tasks.len(),
-        });
+        }),
+        None if tasks.is_empty() => Err(MapError::NoAgents { path: err_path() }),
+        _ => Ok(tasks),
     }
-    Ok(tasks)
 }
 
 /// Checks the newest task of `tasks` against the grid and the tasks before it: start and goal
@@ -352,7 +354,7 @@ mod tests {
     fn scen_for_another_map_size_is_rejected() {
         let grid = parse_map(SMALL, "small.map").unwrap();
         let scen = "version 1\n0\tsmall.map\t4\t2\t0\t0\t2\t0\t2\n";
-        let err = parse_scen(scen, "s.scen", &grid, 1)
+        let err = parse_scen(scen, "s.scen", &grid, Some(1))
             .unwrap_err()
             .to_string();
         assert!(err.contains("s.scen:2:"), "{err}");
@@ -363,9 +365,9 @@ mod tests {
     fn too_many_agents_asked() {
         let grid = parse_map(SMALL, "small.map").unwrap();
         let scen = "version 1\n0\tsmall.map\t3\t2\t0\t0\t2\t0\t2\n";
-        let tasks = parse_scen(scen, "s.scen", &grid, 1).unwrap();
+        let tasks = parse_scen(scen, "s.scen", &grid, Some(1)).unwrap();
         assert_eq!(tasks[0].goal, Cell::new(2, 0));
-        let err = parse_scen(scen, "s.scen", &grid, 2)
+        let err = parse_scen(scen, "s.scen", &grid, Some(2))
             .unwrap_err()
             .to_string();
         assert_eq!(err, "s.scen: 2 agents asked for, but the file holds only 1");
