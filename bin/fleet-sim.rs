@@ -28,6 +28,23 @@ struct Args {
     /// Fail the run when it is not over after this many sim seconds.
     #[arg(long, value_name = "SECS", default_value_t = 3600.0)]
     max_sim_time: f64,
+    /// Declare a robot lost when it is silent this many wall seconds (a dead process is
+    /// found sooner, among iceoryx2's dead nodes).
+    #[arg(long, value_name = "SECS", default_value_t = 2.0)]
+    failure_timeout: f64,
+    /// When everyone else is done, wait this many wall seconds for lost robots to rejoin.
+    #[arg(long, value_name = "SECS", default_value_t = 3.0)]
+    rejoin_wait: f64,
+}
+
+/// A non-negative number of seconds, or exit 2 with one line.
+fn seconds(flag: &str, value: f64) -> Result<std::time::Duration, ExitCode> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(std::time::Duration::from_secs_f64(value))
+    } else {
+        eprintln!("fleet-sim: {flag} must be a non-negative number of seconds, found {value}");
+        Err(ExitCode::from(2))
+    }
 }
 
 fn main() -> ExitCode {
@@ -40,6 +57,14 @@ fn main() -> ExitCode {
         trace: args.trace,
         result: args.result,
         max_sim_time_s: args.max_sim_time,
+        failure_timeout: match seconds("--failure-timeout", args.failure_timeout) {
+            Ok(d) => d,
+            Err(code) => return code,
+        },
+        rejoin_wait: match seconds("--rejoin-wait", args.rejoin_wait) {
+            Ok(d) => d,
+            Err(code) => return code,
+        },
     };
     match run(&options) {
         Ok(result) => {

@@ -396,22 +396,44 @@ impl<S: iceoryx2::service::Service> Bus<S> {
     /// returns their node names. Listing is not free (~16 ms for 128 nodes), so one process
     /// (the supervisor) calls it, not every robot on every tick.
     pub fn cleanup_dead_nodes(&self) -> Vec<String> {
-        let mut dead = Vec::new();
+        self.node_census().dead
+    }
+
+    /// The names of the run's live nodes, and of its dead ones (whose leftovers it removes,
+    /// as [`Bus::cleanup_dead_nodes`]). A process that was alive and is in neither list has
+    /// died and was cleaned up by someone else (creating a node removes dead nodes' files).
+    pub fn node_census(&self) -> NodeCensus {
+        let mut census = NodeCensus::default();
         let _ = Node::<S>::list(self.node.config(), |state| {
-            if let NodeState::Dead(view) = state {
-                let name = view
-                    .details()
-                    .as_ref()
-                    .map(|d| d.name().to_string())
-                    .unwrap_or_default();
-                if view.try_remove_stale_resources().is_ok() {
-                    dead.push(name);
+            match state {
+                NodeState::Alive(view) => {
+                    if let Some(d) = view.details() {
+                        census.alive.push(d.name().to_string());
+                    }
                 }
+                NodeState::Dead(view) => {
+                    let name = view
+                        .details()
+                        .as_ref()
+                        .map(|d| d.name().to_string())
+                        .unwrap_or_default();
+                    if view.try_remove_stale_resources().is_ok() {
+                        census.dead.push(name);
+                    }
+                }
+                _ => {}
             }
             CallbackProgression::Continue
         });
-        dead
+        census
     }
+}
+
+/// What [`Bus::node_census`] found.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct NodeCensus {
+    pub alive: Vec<String>,
+    pub dead: Vec<String>,
 }
 
 fn port_error(topic: Topic, port: &'static str, e: impl Debug) -> BusError {
@@ -587,13 +609,23 @@ where
 {
     /// Hands every queued sample's header and items to `f`, oldest first.
     pub fn drain(&self, mut f: impl FnMut(&H, &[E])) -> Result<usize, BusError> {
+        self.drain_with_origin(|_, h, items| f(h, items))
+    }
+
+    /// [`Inlet::drain`] that also tells which publisher sent each sample (an id unique on
+    /// the host), so that a receiver can stick to one source.
+    pub fn drain_with_origin(&self, mut f: impl FnMut(u128, &H, &[E])) -> Result<usize, BusError> {
         let mut count = 0;
         while let Some(sample) = self
             .subscriber
             .receive()
             .map_err(|e| self.receive_error(e))?
         {
-            f(sample.user_header(), sample.payload());
+            f(
+                sample.origin().value(),
+                sample.user_header(),
+                sample.payload(),
+            );
             count += 1;
         }
         Ok(count)
@@ -682,10 +714,9 @@ where
                 idle,
             )
             .map_err(|e| wait_error(reason(e)))?;
-        if matches!(
-            result,
-            WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest
-        ) {
+        // Any signal interrupts the wait (SIGCONT after a pause too); only SIGINT and
+        // SIGTERM end the loop, which the next wait reports as a termination request.
+        if result == WaitSetRunResult::TerminationRequest {
             return Ok(LoopEnd::Signal);
         }
         for l in listeners {

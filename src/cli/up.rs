@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use clap::Args;
 
-use crate::supervise::{self, Ending, UpOptions};
+use crate::supervise::{self, Ending, RestartPolicy, UpOptions};
 
 use super::plan::{PlannerArg, PlanningArgs, SeparationArg};
 use super::{write_output, CliError};
@@ -36,8 +36,25 @@ pub struct UpArgs {
     /// timings (JSON) to this file.
     #[arg(long, value_name = "FILE")]
     pub timings: Option<PathBuf>,
+    /// What to do when a robot process dies before the run is over: start it again (it
+    /// rejoins from where its body stands), or leave it dead (the others plan around it).
+    #[arg(long, value_enum, default_value_t = RestartArg::OnFailure)]
+    pub restart: RestartArg,
+    /// At most this many restarts per robot.
+    #[arg(long, value_name = "N", default_value_t = 3)]
+    pub max_restarts: u32,
+    /// Declare a robot lost when it is silent this many wall seconds (a killed process is
+    /// found sooner, among iceoryx2's dead nodes).
+    #[arg(long, value_name = "SECS", default_value_t = 2.0)]
+    pub failure_timeout: f64,
     #[command(flatten)]
     pub planning: PlanningArgs,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RestartArg {
+    OnFailure,
+    Never,
 }
 
 /// The planner flags in `fleet-robot`'s syntax.
@@ -80,6 +97,12 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
             args.timeout
         )));
     }
+    if !(args.failure_timeout.is_finite() && args.failure_timeout > 0.0) {
+        return Err(CliError::Usage(format!(
+            "--failure-timeout must be a positive number of seconds, found {}",
+            args.failure_timeout
+        )));
+    }
     let scenario = crate::runtime::load_scenario(args.config.as_deref())?;
     let render_trace = args
         .render
@@ -101,6 +124,12 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
         timeout: Duration::from_secs_f64(args.timeout),
         progress: true,
         gate: args.timings.is_some(),
+        restart: match args.restart {
+            RestartArg::OnFailure => RestartPolicy::OnFailure,
+            RestartArg::Never => RestartPolicy::Never,
+        },
+        max_restarts: args.max_restarts,
+        failure_timeout: Duration::from_secs_f64(args.failure_timeout),
     };
     let (summary, ending, timings) =
         supervise::up(&scenario, &options).map_err(|e| match e.exit_code() {

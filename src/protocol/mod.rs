@@ -21,6 +21,12 @@ pub use validate::{
     validate_path, validate_status, validate_wheels, validate_world, PathContext, Rejected,
 };
 
+/// This process's incarnation: its process id, which tells apart the processes that run one
+/// robot over a run (a restarted robot is a new process).
+pub fn own_incarnation() -> u32 {
+    std::process::id()
+}
+
 /// The services of one run. Each pub/sub service has an event service of the same name beside
 /// it, on which publishers signal "new data" so that receivers can sleep in a WaitSet.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -153,6 +159,31 @@ impl WireCell {
 /// `PathHeader::flags`: the robot found no path and stands on its one cell for ever, an
 /// obstacle for everyone below it.
 pub const PATH_NO_PATH: u32 = 1;
+/// `PathHeader::flags`: a robot whose body was declared lost comes back: the path is planned
+/// around every committed path of the generation, from where the body stands, and joins
+/// that generation's final epoch (see [`crate::robot`], faults).
+pub const PATH_REJOIN: u32 = 2;
+
+/// Where a message belongs in the run's history: the fault generation (one more every time
+/// the simulator declares a robot lost, which makes every robot replan) and the planning
+/// round within it. Ordered by generation first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
+pub struct Stamp {
+    pub generation: u32,
+    pub epoch: u32,
+}
+
+impl Stamp {
+    pub const fn new(generation: u32, epoch: u32) -> Self {
+        Self { generation, epoch }
+    }
+}
+
+impl std::fmt::Display for Stamp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "generation {} epoch {}", self.generation, self.epoch)
+    }
+}
 
 /// The user header of a `paths` sample; the cells follow as the slice payload, one per step
 /// from the epoch's step 0.
@@ -163,14 +194,18 @@ pub struct PathHeader {
     /// 1-based robot id (scenario order).
     pub robot: u32,
     pub priority: u32,
-    /// Planning round: 0 first, one more for every repair round or replan.
+    /// Planning round within the generation: 0 first, one more for every repair round.
     pub epoch: u32,
     /// Number of cells in the payload (equal to the slice length).
     pub len: u32,
-    /// The sim time the publisher knew when it planned. The epoch's execution starts at the
-    /// latest `t0_s` of all its paths, which every process computes alike.
+    /// The sim time the publisher knew when it planned. In generation 0 the epoch's execution
+    /// starts at the latest `t0_s` of all its paths, which every process computes alike.
     pub t0_s: f64,
     pub flags: u32,
+    /// The fault generation the path belongs to (see [`Stamp`]).
+    pub generation: u32,
+    /// The publishing process's incarnation (see [`StatusMessage::incarnation`]).
+    pub incarnation: u32,
     pub _reserved: u32,
 }
 
@@ -188,17 +223,25 @@ pub struct WorldHeader {
     pub tick: u64,
     /// Smallest distance between two bodies' edges (or a body and a wall) so far, metres.
     pub min_clearance_m: f64,
+    /// The sim time at which the current fault generation began (0 for generation 0).
+    pub generation_start_s: f64,
     pub robots: u32,
     pub flags: u32,
     /// Collisions detected so far (body–body and body–wall).
     pub collisions: u32,
-    pub _reserved: u32,
+    /// The fault generation: one more every time a robot is declared lost. The bodies with
+    /// [`BODY_LOST`] in the first sample of a generation are the ones it plans around.
+    pub generation: u32,
 }
 
 /// `BodyPose::flags`: the watchdog stopped this body because its commands stopped arriving.
 pub const BODY_WATCHDOG_STOPPED: u32 = 1;
 /// `BodyPose::flags`: this body is in a collision now.
 pub const BODY_COLLIDING: u32 = 2;
+/// `BodyPose::flags`: the simulator declared this robot lost (its process died, was replaced
+/// or stayed silent past the failure timeout). The body is frozen where it stands and obeys
+/// no wheel command until a process rejoins with a [`PATH_REJOIN`] path.
+pub const BODY_LOST: u32 = 4;
 
 /// One body's pose in the world frame (x right, y down, metres; heading from +x towards +y).
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
@@ -209,7 +252,9 @@ pub struct BodyPose {
     pub y_m: f64,
     pub heading_rad: f64,
     pub flags: u32,
-    pub _reserved: u32,
+    /// The incarnation of the process whose wheel commands drive this body (0: none yet,
+    /// or lost).
+    pub owner: u32,
 }
 
 /// A robot's wheel speeds for its own body.
@@ -218,15 +263,17 @@ pub struct BodyPose {
 #[repr(C)]
 pub struct WheelCommand {
     pub robot: u32,
-    pub _reserved: u32,
+    /// The sender's incarnation: the simulator obeys only the body's owner.
+    pub incarnation: u32,
     pub left_rad_s: f64,
     pub right_rad_s: f64,
     /// The sim time of the world sample the command was computed from.
     pub sim_time_s: f64,
 }
 
-/// Where a robot is in its life (see [`crate::robot`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+/// Where a robot is in its life (see [`crate::robot`]). Not ordered: the wire numbers are
+/// not a progression (faults add phases), so code asks [`Phase::is_final`] and friends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u32)]
 pub enum Phase {
     /// Waiting for the paths of every robot above it in the current epoch.
@@ -241,6 +288,13 @@ pub enum Phase {
     NoPath = 4,
     /// Something went wrong that it cannot recover from.
     Failed = 5,
+    /// A robot was lost: it finishes the move it is in, stops on that cell and waits for
+    /// every robot to do the same, to replan the new generation from there.
+    Halting = 6,
+    /// Its body was declared lost; it waits to rejoin around the committed paths.
+    Lost = 7,
+    /// Started, waiting for the first world sample to learn the run's state.
+    Joining = 8,
 }
 
 impl Phase {
@@ -252,6 +306,9 @@ impl Phase {
             3 => Phase::Arrived,
             4 => Phase::NoPath,
             5 => Phase::Failed,
+            6 => Phase::Halting,
+            7 => Phase::Lost,
+            8 => Phase::Joining,
             _ => return None,
         })
     }
@@ -259,6 +316,14 @@ impl Phase {
     /// Arrived, no path or failed: the robot will not move on its own any more.
     pub fn is_final(self) -> bool {
         matches!(self, Phase::Arrived | Phase::NoPath | Phase::Failed)
+    }
+
+    /// It holds the final plan of its generation (executing it, or done with it).
+    pub fn has_final_plan(self) -> bool {
+        matches!(
+            self,
+            Phase::Executing | Phase::Arrived | Phase::NoPath | Phase::Failed
+        )
     }
 
     pub fn name(self) -> &'static str {
@@ -269,6 +334,9 @@ impl Phase {
             Phase::Arrived => "arrived",
             Phase::NoPath => "no-path",
             Phase::Failed => "failed",
+            Phase::Halting => "halting",
+            Phase::Lost => "lost",
+            Phase::Joining => "joining",
         }
     }
 }
@@ -289,7 +357,13 @@ pub struct StatusMessage {
     pub heartbeat: u64,
     pub sim_time_s: f64,
     pub flags: u32,
-    pub _reserved: u32,
+    /// The fault generation of `epoch` (see [`Stamp`]).
+    pub generation: u32,
+    /// Tells apart the processes that have run this robot (the process id): the simulator
+    /// obeys one of them, and a process that finds another one in charge stops.
+    pub incarnation: u32,
+    /// The cell its current generation's plan starts from (where it halted for a replan).
+    pub cell: WireCell,
 }
 
 /// `StatusMessage::flags`: the robot holds still because its next move waits on another robot.
@@ -302,11 +376,14 @@ pub const STATUS_READY: u32 = 2;
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReceivedPath {
     pub robot: usize,
-    pub epoch: u32,
+    pub stamp: Stamp,
     pub t0_s: f64,
     /// One cell per step; a no-path record has exactly one cell (where the robot stands).
     pub cells: Vec<CellIndex>,
     pub no_path: bool,
+    /// A lost robot's way back (see [`PATH_REJOIN`]).
+    pub rejoin: bool,
+    pub incarnation: u32,
 }
 
 /// A status as received and validated.
@@ -314,26 +391,31 @@ pub struct ReceivedPath {
 pub struct ReceivedStatus {
     pub robot: usize,
     pub phase: Phase,
-    pub epoch: u32,
+    pub stamp: Stamp,
     pub step_reached: u32,
     pub heartbeat: u64,
     pub sim_time_s: f64,
     pub waiting: bool,
     pub ready: bool,
+    pub incarnation: u32,
+    /// Where its current generation's plan starts.
+    pub cell: CellIndex,
 }
 
 impl ReceivedStatus {
-    pub fn to_wire(&self) -> StatusMessage {
+    pub fn to_wire(&self, grid: &Grid) -> StatusMessage {
         StatusMessage {
             robot: self.robot as u32 + 1,
             phase: self.phase as u32,
-            epoch: self.epoch,
+            epoch: self.stamp.epoch,
             step_reached: self.step_reached,
             heartbeat: self.heartbeat,
             sim_time_s: self.sim_time_s,
             flags: (u32::from(self.waiting) * STATUS_WAITING)
                 | (u32::from(self.ready) * STATUS_READY),
-            _reserved: 0,
+            generation: self.stamp.generation,
+            incarnation: self.incarnation,
+            cell: WireCell::from_cell(grid.cell(self.cell)),
         }
     }
 }
@@ -344,10 +426,10 @@ mod tests {
 
     #[test]
     fn phase_round_trips_through_the_wire() {
-        for v in 0..6 {
+        for v in 0..9 {
             assert_eq!(Phase::from_wire(v).map(|p| p as u32), Some(v));
         }
-        assert_eq!(Phase::from_wire(6), None);
+        assert_eq!(Phase::from_wire(9), None);
     }
 
     #[test]
@@ -359,11 +441,11 @@ mod tests {
 
     #[test]
     fn payloads_have_no_implicit_padding() {
-        assert_eq!(std::mem::size_of::<PathHeader>(), 32);
-        assert_eq!(std::mem::size_of::<WorldHeader>(), 40);
+        assert_eq!(std::mem::size_of::<PathHeader>(), 40);
+        assert_eq!(std::mem::size_of::<WorldHeader>(), 48);
         assert_eq!(std::mem::size_of::<BodyPose>(), 32);
         assert_eq!(std::mem::size_of::<WheelCommand>(), 32);
-        assert_eq!(std::mem::size_of::<StatusMessage>(), 40);
+        assert_eq!(std::mem::size_of::<StatusMessage>(), 48);
         assert_eq!(std::mem::size_of::<WireCell>(), 4);
     }
 }

@@ -5,8 +5,8 @@
 use crate::map::{CellIndex, Grid};
 
 use super::{
-    BodyPose, Phase, ReceivedPath, ReceivedStatus, StatusMessage, WheelCommand, WireCell,
-    WorldHeader, PATH_NO_PATH,
+    BodyPose, Phase, ReceivedPath, ReceivedStatus, Stamp, StatusMessage, WheelCommand, WireCell,
+    WorldHeader, PATH_NO_PATH, PATH_REJOIN,
 };
 
 /// Why a received message was dropped.
@@ -41,12 +41,16 @@ pub enum Rejected {
     WrongStart { robot: usize },
     #[error("robot {robot}'s no-path record must hold exactly one cell, not {len}")]
     BadNoPath { robot: usize, len: usize },
-    #[error("robot {robot}'s message is from epoch {epoch}, older than epoch {current}")]
+    #[error("robot {robot}'s message is from {stamp}, older than {current}")]
     EpochFromThePast {
         robot: usize,
-        epoch: u32,
-        current: u32,
+        stamp: Stamp,
+        current: Stamp,
     },
+    #[error("robot {robot}'s rejoin path is a no-path record")]
+    RejoinWithoutPath { robot: usize },
+    #[error("robot {robot}'s status names the cell ({x}, {y}), off the map or on a wall")]
+    BadStatusCell { robot: usize, x: u16, y: u16 },
     #[error("robot {robot}'s status has the unknown phase {phase}")]
     UnknownPhase { robot: usize, phase: u32 },
     #[error("{what} is not a finite number")]
@@ -71,13 +75,13 @@ fn robot_index(robot: u32, robots: usize) -> Result<usize, Rejected> {
     }
 }
 
-/// Checks a `paths` sample. `newest_epoch` is the newest epoch already accepted from the same
-/// robot, if any; an older one is from the past (a re-sent equal epoch is accepted).
+/// Checks a `paths` sample. `newest` is the newest stamp already accepted from the same
+/// robot, if any; an older one is from the past (a re-sent equal stamp is accepted).
 pub fn validate_path(
     header: &super::PathHeader,
     cells: &[WireCell],
     context: &PathContext,
-    newest_epoch: Option<u32>,
+    newest: Option<Stamp>,
 ) -> Result<ReceivedPath, Rejected> {
     let PathContext {
         grid,
@@ -92,10 +96,11 @@ pub fn validate_path(
             found: cells.len(),
         });
     }
-    if let Some(current) = newest_epoch.filter(|&c| header.epoch < c) {
+    let stamp = Stamp::new(header.generation, header.epoch);
+    if let Some(current) = newest.filter(|&c| stamp < c) {
         return Err(Rejected::EpochFromThePast {
             robot,
-            epoch: header.epoch,
+            stamp,
             current,
         });
     }
@@ -113,6 +118,10 @@ pub fn validate_path(
         });
     }
     let no_path = header.flags & PATH_NO_PATH != 0;
+    let rejoin = header.flags & PATH_REJOIN != 0;
+    if no_path && rejoin {
+        return Err(Rejected::RejoinWithoutPath { robot });
+    }
     if no_path && cells.len() != 1 {
         return Err(Rejected::BadNoPath {
             robot,
@@ -138,33 +147,37 @@ pub fn validate_path(
         }
         indices.push(grid.index(cell));
     }
-    if header.epoch == 0 && indices[0] != starts[robot] {
+    if stamp == Stamp::default() && !rejoin && indices[0] != starts[robot] {
         return Err(Rejected::WrongStart { robot });
     }
     Ok(ReceivedPath {
         robot,
-        epoch: header.epoch,
+        stamp,
         t0_s: header.t0_s,
         cells: indices,
         no_path,
+        rejoin,
+        incarnation: header.incarnation,
     })
 }
 
-/// Checks a `status` sample. `current_epoch` is the newest epoch already seen from that robot.
+/// Checks a `status` sample. `newest` is the newest stamp already seen from that robot.
 pub fn validate_status(
     status: &StatusMessage,
+    grid: &Grid,
     robots: usize,
-    current_epoch: Option<u32>,
+    newest: Option<Stamp>,
 ) -> Result<ReceivedStatus, Rejected> {
     let robot = robot_index(status.robot, robots)?;
     let phase = Phase::from_wire(status.phase).ok_or(Rejected::UnknownPhase {
         robot,
         phase: status.phase,
     })?;
-    if let Some(current) = current_epoch.filter(|&c| status.epoch < c) {
+    let stamp = Stamp::new(status.generation, status.epoch);
+    if let Some(current) = newest.filter(|&c| stamp < c) {
         return Err(Rejected::EpochFromThePast {
             robot,
-            epoch: status.epoch,
+            stamp,
             current,
         });
     }
@@ -173,15 +186,25 @@ pub fn validate_status(
             what: "status sim time",
         });
     }
+    let cell = status.cell.cell();
+    if !grid.is_free(cell) {
+        return Err(Rejected::BadStatusCell {
+            robot,
+            x: status.cell.x,
+            y: status.cell.y,
+        });
+    }
     Ok(ReceivedStatus {
         robot,
         phase,
-        epoch: status.epoch,
+        stamp,
         step_reached: status.step_reached,
         heartbeat: status.heartbeat,
         sim_time_s: status.sim_time_s,
         waiting: status.flags & super::STATUS_WAITING != 0,
         ready: status.flags & super::STATUS_READY != 0,
+        incarnation: status.incarnation,
+        cell: grid.index(cell),
     })
 }
 
@@ -253,6 +276,7 @@ mod tests {
     }
 
     fn check(h: PathHeader, c: &[WireCell], newest: Option<u32>) -> Result<ReceivedPath, Rejected> {
+        let newest = newest.map(|e| Stamp::new(0, e));
         let g = grid();
         let starts = [g.index(crate::map::Cell::new(1, 1)), 8];
         let ctx = PathContext {
@@ -324,8 +348,8 @@ mod tests {
             e(header(1, 2, 1), &[2], Some(3)),
             Rejected::EpochFromThePast {
                 robot: 0,
-                epoch: 2,
-                current: 3
+                stamp: Stamp::new(0, 2),
+                current: Stamp::new(0, 3)
             }
         );
         assert_eq!(
@@ -343,6 +367,32 @@ mod tests {
     #[test]
     fn later_epochs_may_start_anywhere() {
         assert!(check(header(1, 1, 1), &cells(&[3]), Some(0)).is_ok());
+        let mut later = header(1, 0, 1);
+        later.generation = 1;
+        assert!(check(later, &cells(&[3]), Some(4)).is_ok());
+    }
+
+    #[test]
+    fn an_older_generation_is_from_the_past_whatever_its_epoch() {
+        let g = grid();
+        let starts = [g.index(crate::map::Cell::new(1, 1)), 8];
+        let ctx = PathContext {
+            grid: &g,
+            starts: &starts,
+            max_path_len: 4,
+        };
+        let h = header(1, 5, 1);
+        let newest = Some(Stamp::new(1, 0));
+        assert!(matches!(
+            validate_path(&h, &cells(&[1]), &ctx, newest),
+            Err(Rejected::EpochFromThePast { .. })
+        ));
+        let mut rejoin = header(1, 0, 1);
+        rejoin.flags = PATH_REJOIN | PATH_NO_PATH;
+        assert_eq!(
+            validate_path(&rejoin, &cells(&[1]), &ctx, None),
+            Err(Rejected::RejoinWithoutPath { robot: 0 })
+        );
     }
 
     #[test]
@@ -350,11 +400,24 @@ mod tests {
         let s = StatusMessage {
             robot: 1,
             phase: 9,
+            cell: WireCell { x: 1, y: 1 },
             ..StatusMessage::default()
         };
         assert_eq!(
-            validate_status(&s, 1, None),
+            validate_status(&s, &grid(), 1, None),
             Err(Rejected::UnknownPhase { robot: 0, phase: 9 })
+        );
+        let on_wall = StatusMessage {
+            robot: 1,
+            ..StatusMessage::default()
+        };
+        assert_eq!(
+            validate_status(&on_wall, &grid(), 1, None),
+            Err(Rejected::BadStatusCell {
+                robot: 0,
+                x: 0,
+                y: 0
+            })
         );
     }
 

@@ -75,6 +75,9 @@ pub struct Execution {
     tracker: WaypointTracker,
     last_command_s: Option<f64>,
     ready: bool,
+    /// No further step starts: the robot finishes the move it is in and stops there (a
+    /// replan is coming, see [`Execution::halt`]).
+    halted: bool,
 }
 
 /// A body this close to a cell's centre (in cells) is on that cell.
@@ -117,7 +120,40 @@ impl Execution {
             tracker: WaypointTracker::new(body, gains, TrackerSettings::default()),
             last_command_s: None,
             ready: false,
+            halted: false,
         })
+    }
+
+    /// Starts no further step: the robot completes the move it is in (it was allowed to
+    /// enter that cell) and rests on it.
+    pub fn halt(&mut self) {
+        self.halted = true;
+    }
+
+    /// The step whose cell the robot is moving into or resting on.
+    pub fn current_step(&self) -> u32 {
+        self.follower.step() as u32
+    }
+
+    /// The cell of [`Execution::current_step`]: where a halted robot comes to rest.
+    pub fn current_cell(&self) -> CellIndex {
+        self.cells[self.follower.step()]
+    }
+
+    /// The body has reached the cell of its current step (and, once halted, rests there).
+    pub fn is_settled(&self) -> bool {
+        self.reached == self.follower.step() as u32
+    }
+
+    pub fn cells(&self) -> &[CellIndex] {
+        &self.cells
+    }
+
+    /// Replaces the dependencies (another robot's path joined the plan).
+    pub fn set_dependencies(&mut self, deps: Vec<Vec<Dependency>>) {
+        if deps.len() == self.cells.len() {
+            self.deps = deps;
+        }
     }
 
     pub fn step_reached(&self) -> u32 {
@@ -164,8 +200,8 @@ impl Execution {
         if pose.distance_m(self.centre_m(self.cells[step])) <= REACH_FRACTION * self.cell_m {
             self.reached = self.reached.max(step as u32);
         }
-        let (mut may_enter, mut only_followed) = (true, true);
-        if let Some(k) = self.follower.next_step() {
+        let (mut may_enter, mut only_followed) = (!self.halted, !self.halted);
+        if let Some(k) = self.follower.next_step().filter(|_| !self.halted) {
             for d in &self.deps[k] {
                 let other = progress_of(d.robot);
                 if other.reached >= d.step {

@@ -1,33 +1,59 @@
-//! The robot agent: one robot's side of the planning protocol and its execution, as a state
-//! machine that the caller feeds with received messages and steps with an explicit sim time.
-//! It does no IO, so the whole protocol can be run in one test process; `fleet-robot` wires
-//! it to the bus.
+//! The robot agent: one robot's side of the planning protocol, its execution and its part in
+//! fault handling, as a state machine that the caller feeds with received messages and steps
+//! with an explicit sim time. It does no IO, so the whole protocol can be run in one test
+//! process; `fleet-robot` wires it to the bus.
 //!
 //! Life of a robot (DESIGN.md, planning protocol):
-//! 1. **Waiting for reservations**: it plans epoch E as soon as it holds an epoch-E path from
+//! 1. **Joining**: it waits for the first world sample, which says what generation the run
+//!    is in and whether its body is free, lost (it was restarted) or driven by another
+//!    process (then it stops).
+//! 2. **Waiting for reservations**: it plans epoch E as soon as it holds an epoch-E path from
 //!    every robot above it in the priority order (robot 1 plans at once), with the same
 //!    reservation table, RPP rule and planner as `fleet plan`.
-//! 2. **Planned**: its path (or a no-path record) is published; it waits for the paths of
+//! 3. **Planned**: its path (or a no-path record) is published; it waits for the paths of
 //!    every robot of the epoch. With all of them it runs [`next_round`]: when a robot without
 //!    a path is crossed by a robot above it, a repair round follows as epoch E+1 with the
 //!    round's new order (robots above the first changed rank re-send their paths unchanged,
-//!    stuck robots send a no-path record, the rest plan again). Every process computes the same rounds from the same paths, so they
-//!    agree without a coordinator.
-//! 3. **Executing** the final epoch's path (see [`execute`]), or **no path**: stand still.
-//! 4. **Arrived** on its goal.
+//!    stuck robots send a no-path record, the rest plan again). Every process computes the
+//!    same rounds from the same paths, so they agree without a coordinator.
+//! 4. **Executing** the final epoch's path (see [`execute`]), or **no path**: stand still.
+//! 5. **Arrived** on its goal.
+//!
+//! Faults (DESIGN.md, faults). The simulator declares a robot lost when its process dies, is
+//! replaced, or stays silent past the failure timeout: it freezes the body and starts a new
+//! *generation*, stamped on every world sample. Every robot that sees a new generation
+//! **halts** (finishes the move it is in, so it rests on a cell), reports that cell, and, once
+//! every member has, plans the generation like epoch 0: from the cells they halted on, in
+//! the same priority order, with the lost bodies' cells as static obstacles. A generation's
+//! plan starts [`REPLAN_LEAD_STEPS`] steps after the generation began, a time every process
+//! computes alike. A lost robot's process that comes back (restarted, or woken from a long
+//! pause) **rejoins**: once the generation's plan is settled it plans from where its body
+//! stands around every committed path, starting [`JOIN_MARGIN_STEPS`] steps from now, and
+//! publishes that path into the same epoch; the others add it to their action dependencies
+//! and the simulator hands the body back to it.
 
 pub mod execute;
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 
 use crate::control::{Pose, WheelSpeeds};
-use crate::map::{CellIndex, Grid, Scenario, Task};
+use crate::map::{Cell, CellIndex, Grid, Scenario, Task};
 use crate::plan::{
-    next_round, plan_robot, reservations_for, rpp_avoid, Instance, PlanSettings, Round, Workspace,
+    next_round, plan_robot, reservations_for, rpp_avoid, Instance, PlanSettings, ReservationTable,
+    Round, Workspace,
 };
-use crate::protocol::{Phase, ReceivedPath, ReceivedStatus};
+use crate::protocol::{Phase, ReceivedPath, ReceivedStatus, Stamp};
 
 pub use execute::{dependencies, Dependency, Execution, Progress};
+
+/// Steps between the moment a lost robot plans its way back and the first move of that
+/// path: time for every other robot to receive the path and wait for it where they must.
+pub const JOIN_MARGIN_STEPS: u32 = 3;
+/// A generation after the first begins executing its plan this many steps after the step in
+/// which it began: time for every robot to halt and plan.
+pub const REPLAN_LEAD_STEPS: u32 = 3;
+/// A lost robot that finds no way back tries again after this many steps.
+const REJOIN_RETRY_STEPS: f64 = 2.0;
 
 /// What the agent was built from that cannot work.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -41,10 +67,11 @@ pub enum AgentError {
 /// A path the agent wants published.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OutgoingPath {
-    pub epoch: u32,
+    pub stamp: Stamp,
     pub t0_s: f64,
     pub cells: Vec<CellIndex>,
     pub no_path: bool,
+    pub rejoin: bool,
 }
 
 /// What one step of the agent asks its caller to do.
@@ -57,54 +84,145 @@ pub struct Actions {
     pub status_changed: bool,
 }
 
-/// The scenario, the way every process sees it.
-#[derive(Debug, Clone)]
-struct Problem {
-    grid: Grid,
-    tasks: Vec<Task>,
-    obstacles: Vec<Vec<CellIndex>>,
-    scenario: Scenario,
+/// One body as a world sample shows it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyState {
+    pub pose: Pose,
+    /// Declared lost by the simulator: frozen, obeying nobody.
+    pub lost: bool,
+    /// The incarnation whose commands drive it (0: none).
+    pub owner: u32,
 }
 
-impl Problem {
-    fn instance(&self) -> Instance<'_> {
-        Instance {
-            grid: &self.grid,
-            tasks: &self.tasks,
-            obstacles: &self.obstacles,
-            frozen: &[],
+/// What the agent takes from a world sample.
+#[derive(Debug, Clone, Copy)]
+pub struct WorldInfo<'a> {
+    pub now_s: f64,
+    pub generation: u32,
+    pub generation_start_s: f64,
+    /// One per robot, index = id − 1.
+    pub bodies: &'a [BodyState],
+}
+
+/// The agent's standing in the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// No world sample yet.
+    Joining,
+    /// It plans and drives its body.
+    Member,
+    /// Its body is declared lost; it is working its way back (see the module doc).
+    Lost,
+    /// Another process drives its body: this one must stop.
+    Replaced { by: u32 },
+}
+
+/// The cells a body covers: every free cell within its radius (and a small margin) of its
+/// centre. A frozen body blocks these for every later plan.
+pub fn body_cells(grid: &Grid, pose: Pose, radius_m: f64, cell_m: f64) -> Vec<CellIndex> {
+    let reach_m = radius_m + 0.05 * cell_m;
+    let cx = (pose.x_m / cell_m).floor() as i64;
+    let cy = (pose.y_m / cell_m).floor() as i64;
+    let mut cells = Vec::new();
+    for y in cy - 1..=cy + 1 {
+        for x in cx - 1..=cx + 1 {
+            if x < 0 || y < 0 || x >= grid.width() as i64 || y >= grid.height() as i64 {
+                continue;
+            }
+            let cell = Cell::new(x as u32, y as u32);
+            if !grid.is_free(cell) {
+                continue;
+            }
+            let (x0, y0) = (x as f64 * cell_m, y as f64 * cell_m);
+            let nx = pose.x_m.clamp(x0, x0 + cell_m);
+            let ny = pose.y_m.clamp(y0, y0 + cell_m);
+            let inside = x == cx && y == cy;
+            if inside || (pose.x_m - nx).hypot(pose.y_m - ny) < reach_m {
+                cells.push(grid.index(cell));
+            }
         }
+    }
+    cells
+}
+
+/// The cell whose square holds a body's centre, if it is on the map.
+fn cell_under(grid: &Grid, pose: Pose, cell_m: f64) -> Option<CellIndex> {
+    let (x, y) = ((pose.x_m / cell_m).floor(), (pose.y_m / cell_m).floor());
+    if x < 0.0 || y < 0.0 || x >= grid.width() as f64 || y >= grid.height() as f64 {
+        return None;
+    }
+    let cell = Cell::new(x as u32, y as u32);
+    grid.is_free(cell).then(|| grid.index(cell))
+}
+
+/// One generation's planning problem and progress.
+#[derive(Debug, Clone)]
+struct Generation {
+    number: u32,
+    /// When its plan's step 0 is due; `None` in generation 0, whose paths say it.
+    t0_s: Option<f64>,
+    /// Robots that plan in it (not lost when it began).
+    members: Vec<bool>,
+    /// Cells of lost bodies, static obstacles.
+    frozen: Vec<CellIndex>,
+    /// Scripted obstacles from the generation's step 0 on.
+    obstacles: Vec<Vec<CellIndex>>,
+    /// The absolute step (since sim time 0) of the generation's step 0.
+    step_offset: u32,
+    /// Every member's task from where it starts; known in generation 0, and once every
+    /// member has reported the cell it halted on afterwards.
+    tasks: Option<Vec<Task>>,
+    round: Round,
+    epoch: u32,
+}
+
+impl Generation {
+    fn stamp(&self) -> Stamp {
+        Stamp::new(self.number, self.epoch)
     }
 }
 
 /// One robot's agent.
 pub struct Agent {
     me: usize,
-    problem: Problem,
+    incarnation: u32,
+    grid: Grid,
+    scenario: Scenario,
+    base_tasks: Vec<Task>,
+    base_obstacles: Vec<Vec<CellIndex>>,
     settings: PlanSettings,
     workspace: Workspace,
     phase: Phase,
-    epoch: u32,
-    round: Round,
-    /// Every robot's received paths by epoch.
-    paths: Vec<BTreeMap<u32, ReceivedPath>>,
+    role: Role,
+    gen: Generation,
+    /// Every robot's received paths by stamp.
+    paths: Vec<BTreeMap<Stamp, ReceivedPath>>,
     /// Every robot's newest status.
     statuses: Vec<Option<ReceivedStatus>>,
-    published: Option<u32>,
+    published: Option<Stamp>,
     execution: Option<Execution>,
-    /// The epoch whose plan is being executed.
-    final_epoch: Option<u32>,
+    /// The stamp whose plan `execution` follows.
+    final_stamp: Option<Stamp>,
+    /// The cell this robot's plan of the current generation starts from.
+    start_cell: CellIndex,
     status_changed: bool,
-    planned_at_s: Option<f64>,
-    /// The final epoch's paths (a no-path robot: its one cell), and who stands on which cell
-    /// at which step of them.
+    /// The plan being executed: every robot's cells (empty for robots outside it), and who
+    /// stands on which cell at which step of them.
     final_cells: Vec<Vec<CellIndex>>,
-    occupant: std::collections::HashMap<(CellIndex, u32), usize>,
+    occupant: HashMap<(CellIndex, u32), usize>,
+    /// The newest world sample's bodies.
+    bodies: Vec<BodyState>,
+    next_rejoin_s: f64,
 }
 
 impl Agent {
-    /// The agent of robot `id` (1-based) of `scenario`.
-    pub fn new(scenario: &Scenario, id: usize, settings: PlanSettings) -> Result<Self, AgentError> {
+    /// The agent of robot `id` (1-based) of `scenario`, run by the process `incarnation`.
+    pub fn new(
+        scenario: &Scenario,
+        id: usize,
+        settings: PlanSettings,
+        incarnation: u32,
+    ) -> Result<Self, AgentError> {
         let n = scenario.robots.len();
         if id == 0 || id > n {
             return Err(AgentError::UnknownRobot { id, robots: n });
@@ -115,29 +233,42 @@ impl Agent {
             });
         }
         let grid = scenario.grid.clone();
+        let tasks = scenario.tasks();
         let obstacles = scenario.obstacle_paths();
+        let start_cell = grid.index(tasks[id - 1].start);
         Ok(Self {
             me: id - 1,
-            problem: Problem {
-                tasks: scenario.tasks(),
-                grid,
-                obstacles,
-                scenario: scenario.clone(),
+            incarnation,
+            gen: Generation {
+                number: 0,
+                t0_s: None,
+                members: vec![true; n],
+                frozen: Vec::new(),
+                obstacles: obstacles.clone(),
+                step_offset: 0,
+                tasks: Some(tasks.clone()),
+                round: Round::first(&scenario.priority_order(), n),
+                epoch: 0,
             },
+            grid,
+            scenario: scenario.clone(),
+            base_tasks: tasks,
+            base_obstacles: obstacles,
             settings,
             workspace: Workspace::new(),
-            phase: Phase::WaitingForReservations,
-            epoch: 0,
-            round: Round::first(&scenario.priority_order(), n),
+            phase: Phase::Joining,
+            role: Role::Joining,
             paths: vec![BTreeMap::new(); n],
             statuses: vec![None; n],
             published: None,
             execution: None,
-            final_epoch: None,
+            final_stamp: None,
+            start_cell,
             status_changed: true,
-            planned_at_s: None,
             final_cells: Vec::new(),
-            occupant: std::collections::HashMap::new(),
+            occupant: HashMap::new(),
+            bodies: Vec::new(),
+            next_rejoin_s: f64::NEG_INFINITY,
         })
     }
 
@@ -150,12 +281,24 @@ impl Agent {
         self.phase
     }
 
-    pub fn epoch(&self) -> u32 {
-        self.epoch
+    pub fn role(&self) -> Role {
+        self.role
     }
 
-    /// The step of its current path the robot has reached (0 before it moves).
+    /// The generation and epoch it is planning or executing.
+    pub fn stamp(&self) -> Stamp {
+        match self.final_stamp {
+            Some(f) if f.generation == self.gen.number => f,
+            _ => self.gen.stamp(),
+        }
+    }
+
+    /// The step of its current path the robot has reached (0 before it moves, and while it
+    /// has no plan of its current stamp).
     pub fn step_reached(&self) -> u32 {
+        if self.final_stamp != Some(self.stamp()) {
+            return 0;
+        }
         self.execution.as_ref().map_or(0, Execution::step_reached)
     }
 
@@ -164,20 +307,28 @@ impl Agent {
         self.execution.as_ref().is_some_and(Execution::is_waiting)
     }
 
-    /// The newest epoch received from `robot`, for validating what it sends next.
-    pub fn newest_epoch_of(&self, robot: usize) -> Option<u32> {
+    /// The newest stamp received from `robot`, for validating what it sends next.
+    pub fn newest_stamp_of(&self, robot: usize) -> Option<Stamp> {
         self.paths[robot].keys().next_back().copied()
     }
 
-    pub fn newest_status_epoch_of(&self, robot: usize) -> Option<u32> {
-        self.statuses[robot].map(|s| s.epoch)
+    pub fn newest_status_stamp_of(&self, robot: usize) -> Option<Stamp> {
+        self.statuses[robot].map(|s| s.stamp)
     }
 
     /// Takes in a validated path (its own included, as it comes back over the bus).
     pub fn on_path(&mut self, path: ReceivedPath) {
-        if path.robot < self.paths.len() {
-            self.paths[path.robot].insert(path.epoch, path);
+        if path.robot >= self.paths.len() {
+            return;
         }
+        let joins_my_plan = path.rejoin
+            && path.robot != self.me
+            && Some(path.stamp) == self.final_stamp
+            && self.final_cells.get(path.robot).is_some_and(Vec::is_empty);
+        if joins_my_plan {
+            self.add_to_plan(path.robot, &path.cells);
+        }
+        self.paths[path.robot].insert(path.stamp, path);
     }
 
     /// Takes in a validated status.
@@ -187,9 +338,158 @@ impl Agent {
         }
     }
 
-    /// Robot `r`'s path for `epoch`, if received.
-    fn path_of(&self, r: usize, epoch: u32) -> Option<&ReceivedPath> {
-        self.paths[r].get(&epoch)
+    /// Takes in a validated world sample: the run's generation and who drives which body.
+    pub fn on_world(&mut self, world: &WorldInfo) {
+        let Some(&body) = world.bodies.get(self.me) else {
+            return;
+        };
+        self.bodies.clear();
+        self.bodies.extend_from_slice(world.bodies);
+        let mine = body.owner == 0 || body.owner == self.incarnation;
+        match self.role {
+            Role::Replaced { .. } => {}
+            Role::Joining => {
+                if body.lost {
+                    self.become_lost(world);
+                } else if mine {
+                    self.role = Role::Member;
+                    if world.generation > 0 {
+                        self.start_generation(world);
+                    } else {
+                        self.set_phase(Phase::WaitingForReservations);
+                    }
+                }
+                // Otherwise another process drives the body: wait (the runtime gives up
+                // after a while, see `Agent::owner_conflict`).
+            }
+            Role::Member => {
+                if body.lost {
+                    self.become_lost(world);
+                } else if !mine {
+                    self.replaced(body.owner);
+                } else if world.generation > self.gen.number {
+                    self.start_generation(world);
+                }
+            }
+            Role::Lost => {
+                if !body.lost && body.owner == self.incarnation {
+                    // The simulator took the rejoin path: the body is this process's again.
+                    self.role = Role::Member;
+                    if self.execution.is_some() {
+                        self.set_phase(Phase::Executing);
+                    }
+                    if world.generation > self.gen.number {
+                        self.start_generation(world);
+                    }
+                } else if !body.lost && body.owner != 0 {
+                    self.replaced(body.owner);
+                } else if world.generation > self.gen.number {
+                    // A newer generation: whatever way back was planned is void.
+                    self.become_lost(world);
+                }
+            }
+        }
+    }
+
+    /// The process that drives this robot's body when it is not this one (while joining).
+    pub fn owner_conflict(&self) -> Option<u32> {
+        if self.role != Role::Joining {
+            return None;
+        }
+        let body = self.bodies.get(self.me)?;
+        (!body.lost && body.owner != 0 && body.owner != self.incarnation).then_some(body.owner)
+    }
+
+    fn replaced(&mut self, by: u32) {
+        tracing::error!(
+            robot = self.me + 1,
+            by,
+            "another process drives this robot's body now; stopping"
+        );
+        self.role = Role::Replaced { by };
+        self.execution = None;
+        self.set_phase(Phase::Failed);
+    }
+
+    fn become_lost(&mut self, world: &WorldInfo) {
+        if self.role != Role::Lost {
+            tracing::warn!(
+                robot = self.me + 1,
+                generation = world.generation,
+                "this robot's body was declared lost; working back into the plan"
+            );
+        }
+        self.role = Role::Lost;
+        self.execution = None;
+        self.final_stamp = None;
+        self.published = None;
+        self.final_cells.clear();
+        self.occupant.clear();
+        self.gen.number = world.generation;
+        self.next_rejoin_s = f64::NEG_INFINITY;
+        self.set_phase(Phase::Lost);
+    }
+
+    /// A robot was lost: halt, and set up the new generation's planning problem.
+    fn start_generation(&mut self, world: &WorldInfo) {
+        let n = self.paths.len();
+        let s = &self.scenario;
+        let hold = match &mut self.execution {
+            Some(exec) => {
+                exec.halt();
+                exec.current_cell()
+            }
+            None => self.start_cell,
+        };
+        let members: Vec<bool> = world.bodies.iter().map(|b| !b.lost).collect();
+        let mut frozen: Vec<CellIndex> = world
+            .bodies
+            .iter()
+            .filter(|b| b.lost)
+            .flat_map(|b| body_cells(&self.grid, b.pose, s.body.radius_m, s.cell_m))
+            .collect();
+        frozen.sort_unstable();
+        frozen.dedup();
+        let first_step = (world.generation_start_s / s.step_s).floor().max(0.0) as u32;
+        let step_offset = first_step + REPLAN_LEAD_STEPS;
+        let obstacles = self
+            .base_obstacles
+            .iter()
+            .map(|o| match o.get(step_offset as usize..) {
+                Some(rest) if !rest.is_empty() => rest.to_vec(),
+                _ => o.last().map(|&c| vec![c]).unwrap_or_default(),
+            })
+            .collect();
+        let order: Vec<usize> = s
+            .priority_order()
+            .into_iter()
+            .filter(|&r| members[r])
+            .collect();
+        tracing::info!(
+            robot = self.me + 1,
+            generation = world.generation,
+            lost = members.iter().filter(|m| !**m).count(),
+            "a robot was lost: halting to replan"
+        );
+        self.gen = Generation {
+            number: world.generation,
+            t0_s: Some(step_offset as f64 * s.step_s),
+            members,
+            frozen,
+            obstacles,
+            step_offset,
+            tasks: None,
+            round: Round::first(&order, n),
+            epoch: 0,
+        };
+        self.start_cell = hold;
+        self.published = None;
+        self.set_phase(Phase::Halting);
+    }
+
+    /// Robot `r`'s path for `stamp`, if received.
+    fn path_of(&self, r: usize, stamp: Stamp) -> Option<&ReceivedPath> {
+        self.paths[r].get(&stamp)
     }
 
     fn set_phase(&mut self, phase: Phase) {
@@ -203,34 +503,51 @@ impl Agent {
     /// newest world sample when a control tick is due, `None` otherwise.
     pub fn step(&mut self, now_s: f64, pose: Option<Pose>) -> Actions {
         let mut actions = Actions::default();
-        if self.final_epoch.is_none() {
-            actions.publish = self.plan_if_ready(now_s);
-            self.settle_epoch();
+        match self.role {
+            Role::Joining | Role::Replaced { .. } => {
+                actions.wheels = pose.map(|_| WheelSpeeds::STOP);
+                actions.status_changed = std::mem::take(&mut self.status_changed);
+                return actions;
+            }
+            Role::Lost => {
+                if self.execution.is_none() {
+                    actions.publish = self.try_rejoin(now_s);
+                }
+            }
+            Role::Member => {
+                if self.phase == Phase::Halting {
+                    self.finish_halting();
+                }
+                let planning = self
+                    .final_stamp
+                    .is_none_or(|f| f.generation < self.gen.number);
+                if self.phase != Phase::Halting && planning {
+                    actions.publish = self.plan_if_ready(now_s);
+                    self.settle_epoch();
+                }
+            }
         }
         if let (Some(exec), Some(pose)) = (self.execution.as_mut(), pose) {
-            let final_epoch = self.final_epoch.unwrap_or(0);
+            let final_stamp = self.final_stamp.unwrap_or_default();
             let statuses = &self.statuses;
             let n = statuses.len();
-            let obstacles_start = n;
-            let step_s = self.problem.scenario.step_s;
+            let step_s = self.scenario.step_s;
+            let offset = self.gen.step_offset;
             let progress_of = |r: usize| -> Progress {
-                if r >= obstacles_start {
+                if r >= n {
                     // Scripted obstacles keep their schedule from sim time 0.
-                    let reached = (now_s / step_s).floor().max(0.0) as u32;
+                    let absolute = (now_s / step_s).floor().max(0.0) as u32;
                     return Progress {
-                        reached,
+                        reached: absolute.saturating_sub(offset),
                         ready: false,
                     };
                 }
                 match statuses[r] {
-                    Some(s) if s.epoch == final_epoch => Progress {
+                    Some(s) if s.stamp == final_stamp => Progress {
                         reached: s.step_reached,
                         ready: s.ready,
                     },
-                    Some(s) if s.epoch > final_epoch => Progress {
-                        reached: u32::MAX,
-                        ready: false,
-                    },
+                    // A status of another plan says nothing about this one.
                     _ => Progress::default(),
                 }
             };
@@ -248,7 +565,7 @@ impl Agent {
                     if !(p.ready && p.reached + 1 == k) {
                         return false;
                     }
-                    let Some(&into) = paths[r].get(k as usize) else {
+                    let Some(&into) = paths.get(r).and_then(|p| p.get(k as usize)) else {
                         return false;
                     };
                     match occupant.get(&(into, k - 1)) {
@@ -269,56 +586,107 @@ impl Agent {
                 self.set_phase(Phase::Arrived);
             }
         } else if pose.is_some() {
-            // No plan to follow yet (or no path): hold still.
+            // No plan to follow (yet, or no path, or lost): hold still.
             actions.wheels = Some(WheelSpeeds::STOP);
         }
         actions.status_changed = std::mem::take(&mut self.status_changed);
         actions
     }
 
+    /// Halting ends when the body rests on the cell of the move it was in.
+    fn finish_halting(&mut self) {
+        if self.execution.as_ref().is_some_and(|e| !e.is_settled()) {
+            return;
+        }
+        self.execution = None;
+        self.final_stamp = None;
+        self.final_cells.clear();
+        self.occupant.clear();
+        self.set_phase(Phase::WaitingForReservations);
+    }
+
+    /// The generation's tasks: from where every member starts. Known at once in generation
+    /// 0; afterwards once every member reported the cell it halted on.
+    fn generation_tasks(&mut self) -> Option<()> {
+        if self.gen.tasks.is_some() {
+            return Some(());
+        }
+        let mut tasks = self.base_tasks.clone();
+        for (r, task) in tasks.iter_mut().enumerate() {
+            if !self.gen.members[r] {
+                continue;
+            }
+            let start = if r == self.me {
+                self.start_cell
+            } else {
+                let s = self.statuses[r]?;
+                let halted = !matches!(s.phase, Phase::Halting | Phase::Joining | Phase::Lost);
+                if s.stamp.generation != self.gen.number || !halted {
+                    return None;
+                }
+                s.cell
+            };
+            task.start = self.grid.cell(start);
+        }
+        self.gen.tasks = Some(tasks);
+        Some(())
+    }
+
     /// Plans (or re-sends, or declares itself stuck) for the current epoch once every robot
-    /// above has its epoch-E path in.
+    /// above has its path of the epoch in.
     fn plan_if_ready(&mut self, now_s: f64) -> Option<OutgoingPath> {
-        if self.published == Some(self.epoch) {
+        let stamp = self.gen.stamp();
+        if self.published == Some(stamp) {
             return None;
         }
-        let epoch = self.epoch;
+        self.generation_tasks()?;
+        let epoch = self.gen.epoch;
+        let t0_s = self.gen.t0_s.unwrap_or(now_s);
+        let round = &self.gen.round;
         // The order is the round's: a crossed robot that found no path moves up in a repair
         // round, exactly as in `plan_in_order`.
-        let my_rank = self.round.order.iter().position(|&a| a == self.me)?;
-        let start = self.problem.grid.index(self.problem.tasks[self.me].start);
-        let outgoing = if epoch > 0 && my_rank < self.round.keep_before {
+        let my_rank = round.order.iter().position(|&a| a == self.me)?;
+        let start = self.start_cell;
+        let outgoing = if epoch > 0 && my_rank < round.keep_before {
             // Kept from the round before: the same path again, under the new epoch.
-            let previous = self.path_of(self.me, epoch - 1)?;
+            let previous = self.path_of(self.me, Stamp::new(stamp.generation, epoch - 1))?;
             OutgoingPath {
-                epoch,
-                t0_s: now_s,
+                stamp,
+                t0_s,
                 cells: previous.cells.clone(),
                 no_path: previous.no_path,
+                rejoin: false,
             }
-        } else if self.round.stuck[self.me] {
+        } else if round.stuck[self.me] {
             OutgoingPath {
-                epoch,
-                t0_s: now_s,
+                stamp,
+                t0_s,
                 cells: vec![start],
                 no_path: true,
+                rejoin: false,
             }
         } else {
-            let above = &self.round.order[..my_rank];
-            let keep = self.round.keep_before;
+            let above = &round.order[..my_rank];
+            let keep = round.keep_before;
             let mut reserved = Vec::with_capacity(above.len());
             for (rank, &a) in above.iter().enumerate() {
                 // Mirrors `plan_in_order`: kept robots are reserved as they are (a stuck one
                 // as its start); of the rest, stuck robots are already static in the table.
-                if rank >= keep && self.round.stuck[a] {
+                if rank >= keep && round.stuck[a] {
                     continue;
                 }
-                let p = self.path_of(a, epoch)?;
+                let p = self.path_of(a, stamp)?;
                 reserved.push((a, (!p.no_path).then_some(p.cells.as_slice())));
             }
-            let instance = self.problem.instance();
-            let table = reservations_for(&instance, &self.settings, &self.round, reserved);
-            let avoid = rpp_avoid(&instance, &self.settings, &self.round, self.me);
+            let tasks = self.gen.tasks.as_deref().unwrap_or(&self.base_tasks);
+            let instance = Instance {
+                grid: &self.grid,
+                tasks,
+                obstacles: &self.gen.obstacles,
+                frozen: &self.gen.frozen,
+            };
+            let table = reservations_for(&instance, &self.settings, round, reserved);
+            let avoid = rpp_avoid(&instance, &self.settings, round, self.me);
             let outcome = plan_robot(
                 &instance,
                 &self.settings,
@@ -329,93 +697,109 @@ impl Agent {
             );
             match outcome.path {
                 Some(cells) => OutgoingPath {
-                    epoch,
-                    t0_s: now_s,
+                    stamp,
+                    t0_s,
                     cells,
                     no_path: false,
+                    rejoin: false,
                 },
                 None => OutgoingPath {
-                    epoch,
-                    t0_s: now_s,
+                    stamp,
+                    t0_s,
                     cells: vec![start],
                     no_path: true,
+                    rejoin: false,
                 },
             }
         };
-        self.published = Some(epoch);
-        self.planned_at_s = Some(now_s);
+        self.published = Some(stamp);
         self.set_phase(Phase::Planned);
         // Its own path counts as received at once; the bus echo is then a duplicate.
         self.on_path(ReceivedPath {
             robot: self.me,
-            epoch,
+            stamp,
             t0_s: outgoing.t0_s,
             cells: outgoing.cells.clone(),
             no_path: outgoing.no_path,
+            rejoin: false,
+            incarnation: self.incarnation,
         });
         Some(outgoing)
     }
 
-    /// With every epoch-E path in: either a repair round follows, or epoch E is final and
-    /// execution begins.
+    /// With every member's path of the epoch in: either a repair round follows, or the epoch
+    /// is final and execution begins.
     fn settle_epoch(&mut self) {
-        let n = self.paths.len();
-        let epoch = self.epoch;
-        if self.published != Some(epoch) {
+        let stamp = self.gen.stamp();
+        if self.published != Some(stamp) {
             return;
         }
-        let Some(all): Option<Vec<&ReceivedPath>> =
-            (0..n).map(|r| self.path_of(r, epoch)).collect()
-        else {
-            return;
+        let n = self.paths.len();
+        let mut outcomes: Vec<Option<Vec<CellIndex>>> = vec![None; n];
+        let mut t0_s: f64 = 0.0;
+        for r in (0..n).filter(|&r| self.gen.members[r]) {
+            let Some(p) = self.path_of(r, stamp) else {
+                return;
+            };
+            outcomes[r] = (!p.no_path).then(|| p.cells.clone());
+            t0_s = t0_s.max(p.t0_s);
+        }
+        let t0_s = self.gen.t0_s.unwrap_or(t0_s);
+        let tasks = self.gen.tasks.as_deref().unwrap_or(&self.base_tasks);
+        let instance = Instance {
+            grid: &self.grid,
+            tasks,
+            obstacles: &self.gen.obstacles,
+            frozen: &self.gen.frozen,
         };
-        let outcomes: Vec<Option<Vec<CellIndex>>> = all
-            .iter()
-            .map(|p| (!p.no_path).then(|| p.cells.clone()))
-            .collect();
-        let t0_s = all.iter().map(|p| p.t0_s).fold(0.0, f64::max);
-        let instance = self.problem.instance();
-        match next_round(&instance, &self.settings, &self.round, &outcomes) {
+        match next_round(&instance, &self.settings, &self.gen.round, &outcomes) {
             Some(round) => {
-                self.round = round;
-                self.epoch += 1;
+                self.gen.round = round;
+                self.gen.epoch += 1;
                 self.set_phase(Phase::WaitingForReservations);
             }
-            None => self.begin_execution(epoch, t0_s, &outcomes),
+            None => {
+                let plan: Vec<Vec<CellIndex>> = (0..n)
+                    .map(|r| {
+                        self.path_of(r, stamp)
+                            .filter(|_| self.gen.members[r])
+                            .map(|p| p.cells.clone())
+                            .unwrap_or_default()
+                    })
+                    .collect();
+                self.begin_execution(stamp, t0_s, plan, outcomes[self.me].clone());
+            }
         }
     }
 
-    fn begin_execution(&mut self, epoch: u32, t0_s: f64, outcomes: &[Option<Vec<CellIndex>>]) {
-        self.final_epoch = Some(epoch);
-        self.final_cells = (0..outcomes.len())
-            .map(|r| {
-                self.path_of(r, epoch)
-                    .map(|p| p.cells.clone())
-                    .unwrap_or_default()
-            })
-            .collect();
+    /// Follows `mine` (or stands still without one) in the plan `plan` of `stamp`.
+    fn begin_execution(
+        &mut self,
+        stamp: Stamp,
+        t0_s: f64,
+        plan: Vec<Vec<CellIndex>>,
+        mine: Option<Vec<CellIndex>>,
+    ) {
+        self.final_stamp = Some(stamp);
+        self.final_cells = plan;
+        self.occupant.clear();
         for (r, cells) in self.final_cells.iter().enumerate() {
             for (t, &c) in cells.iter().enumerate() {
                 self.occupant.insert((c, t as u32), r);
             }
         }
-        let Some(mine) = outcomes[self.me].clone() else {
+        let Some(mine) = mine else {
+            self.execution = None;
             self.set_phase(Phase::NoPath);
             return;
         };
-        let mut others: Vec<Option<&[CellIndex]>> = outcomes
-            .iter()
-            .enumerate()
-            .map(|(r, p)| if r == self.me { None } else { p.as_deref() })
-            .collect();
-        others.extend(self.problem.obstacles.iter().map(|o| Some(o.as_slice())));
-        let deps = dependencies(&mine, &others);
-        let s = &self.problem.scenario;
+        let deps = self.dependencies_of(&mine);
+        let s = &self.scenario;
         match Execution::new(
             mine,
             deps,
             t0_s,
-            &self.problem.grid,
+            &self.grid,
             s.step_s,
             s.cell_m,
             &s.body,
@@ -423,7 +807,9 @@ impl Agent {
         ) {
             Ok(execution) => {
                 self.execution = Some(execution);
-                self.set_phase(Phase::Executing);
+                if self.role == Role::Member {
+                    self.set_phase(Phase::Executing);
+                }
             }
             Err(e) => {
                 tracing::error!(robot = self.me + 1, error = %e, "cannot follow the plan");
@@ -432,39 +818,192 @@ impl Agent {
         }
     }
 
-    /// Whom to wake after publishing the path of the current epoch: `Some(robot)` when it
-    /// planned and the next robot in the round's order is the only one that can act on it
-    /// now; `None` to wake everyone (the last planner, whose path completes the epoch, and
-    /// re-sent or stuck records of a repair round, which arrive in any order).
-    pub fn successor(&self) -> Option<usize> {
-        let order = &self.round.order;
-        let rank = order.iter().position(|&a| a == self.me)?;
-        let kept = self.epoch > 0 && rank < self.round.keep_before;
-        if kept || self.round.stuck[self.me] {
+    /// The action dependencies of `mine` on every other path of the plan being executed and
+    /// on the scripted obstacles.
+    fn dependencies_of(&self, mine: &[CellIndex]) -> Vec<Vec<Dependency>> {
+        let mut others: Vec<Option<&[CellIndex]>> = self
+            .final_cells
+            .iter()
+            .enumerate()
+            .map(|(r, p)| (r != self.me && p.len() > 1).then_some(p.as_slice()))
+            .collect();
+        others.extend(self.gen.obstacles.iter().map(|o| Some(o.as_slice())));
+        dependencies(mine, &others)
+    }
+
+    /// A rejoining robot's path joins the plan being executed.
+    fn add_to_plan(&mut self, robot: usize, cells: &[CellIndex]) {
+        self.final_cells[robot] = cells.to_vec();
+        for (t, &c) in cells.iter().enumerate() {
+            self.occupant.insert((c, t as u32), robot);
+        }
+        if let Some(mine) = self.execution.as_ref().map(|e| e.cells().to_vec()) {
+            let deps = self.dependencies_of(&mine);
+            if let Some(exec) = self.execution.as_mut() {
+                exec.set_dependencies(deps);
+            }
+        }
+        tracing::info!(
+            robot = self.me + 1,
+            rejoined = robot + 1,
+            "a lost robot rejoined the plan"
+        );
+    }
+
+    /// A lost robot's way back: once every robot that is not lost holds its final plan of
+    /// the generation, plan from where the body stands around all of them (and the other
+    /// lost bodies), starting [`JOIN_MARGIN_STEPS`] steps from now, into the same epoch.
+    fn try_rejoin(&mut self, now_s: f64) -> Option<OutgoingPath> {
+        if now_s < self.next_rejoin_s || self.bodies.len() != self.paths.len() {
             return None;
         }
-        order.get(rank + 1).copied()
+        let n = self.paths.len();
+        let s = &self.scenario;
+        let generation = self.gen.number;
+        let mut frozen = Vec::new();
+        let mut committed: Vec<(usize, ReceivedPath)> = Vec::new();
+        let mut epoch = 0;
+        let mut reached = 0;
+        for r in (0..n).filter(|&r| r != self.me) {
+            let body = self.bodies[r];
+            if body.lost {
+                frozen.extend(body_cells(&self.grid, body.pose, s.body.radius_m, s.cell_m));
+                continue;
+            }
+            let status = self.statuses[r]?;
+            if status.stamp.generation != generation || !status.phase.has_final_plan() {
+                return None;
+            }
+            committed.push((r, self.path_of(r, status.stamp)?.clone()));
+            epoch = epoch.max(status.stamp.epoch);
+            reached = reached.max(status.step_reached);
+        }
+        let here = cell_under(&self.grid, self.bodies[self.me].pose, s.cell_m)?;
+        let t0_s = committed
+            .iter()
+            .map(|(_, p)| p.t0_s)
+            .fold(self.gen.t0_s.unwrap_or(0.0), f64::max);
+        let now_step = ((now_s - t0_s) / s.step_s).ceil().max(0.0) as u32;
+        let join = now_step.max(reached) + JOIN_MARGIN_STEPS;
+        let mut table = ReservationTable::new(&self.grid, self.settings.separation);
+        let absolute = (t0_s / s.step_s).round().max(0.0) as usize + join as usize;
+        for o in &self.base_obstacles {
+            match o.get(absolute..) {
+                Some(rest) if !rest.is_empty() => table.reserve_path(rest),
+                _ => table.reserve_path(&o[o.len().saturating_sub(1)..]),
+            }
+        }
+        for &f in &frozen {
+            table.reserve_static(f);
+        }
+        for (_, p) in &committed {
+            if p.no_path {
+                table.reserve_static(p.cells[0]);
+            } else {
+                let from = (join as usize).min(p.cells.len() - 1);
+                table.reserve_path(&p.cells[from..]);
+            }
+        }
+        let mut tasks = self.base_tasks.clone();
+        tasks[self.me].start = self.grid.cell(here);
+        let instance = Instance::new(&self.grid, &tasks);
+        let outcome = plan_robot(
+            &instance,
+            &self.settings,
+            &table,
+            None,
+            self.me,
+            &mut self.workspace,
+        );
+        let limit = crate::protocol::max_path_len(&self.grid);
+        let route = match outcome.path {
+            Some(route) if join as usize + route.len() <= limit => route,
+            _ => {
+                tracing::info!(
+                    robot = self.me + 1,
+                    "no way back into the plan yet; trying again shortly"
+                );
+                self.next_rejoin_s = now_s + REJOIN_RETRY_STEPS * s.step_s;
+                return None;
+            }
+        };
+        let mut cells = vec![here; join as usize];
+        cells.extend_from_slice(&route);
+        let stamp = Stamp::new(generation, epoch);
+        let mut plan = vec![Vec::new(); n];
+        for (r, p) in &committed {
+            plan[*r] = p.cells.clone();
+        }
+        plan[self.me] = cells.clone();
+        self.start_cell = here;
+        self.published = Some(stamp);
+        // The plan's step 0 is at t0: scripted obstacles from that step on.
+        let offset = (t0_s / s.step_s).round().max(0.0) as usize;
+        self.gen.step_offset = offset as u32;
+        self.gen.obstacles = self
+            .base_obstacles
+            .iter()
+            .map(|o| match o.get(offset..) {
+                Some(rest) if !rest.is_empty() => rest.to_vec(),
+                _ => o.last().map(|&c| vec![c]).unwrap_or_default(),
+            })
+            .collect();
+        self.begin_execution(stamp, t0_s, plan, Some(cells.clone()));
+        tracing::info!(
+            robot = self.me + 1,
+            generation,
+            epoch,
+            from_step = join,
+            "planned a way back into the plan"
+        );
+        Some(OutgoingPath {
+            stamp,
+            t0_s,
+            cells,
+            no_path: false,
+            rejoin: true,
+        })
+    }
+
+    /// Whom to wake after publishing the path of the current epoch: `Some(robot)` when it
+    /// planned and the next robot in the round's order is the only one that can act on it
+    /// now; `None` to wake everyone (the last planner, whose path completes the epoch,
+    /// re-sent or stuck records of a repair round, which arrive in any order, and rejoins).
+    pub fn successor(&self) -> Option<usize> {
+        if self.role != Role::Member {
+            return None;
+        }
+        let round = &self.gen.round;
+        let rank = round.order.iter().position(|&a| a == self.me)?;
+        let kept = self.gen.epoch > 0 && rank < round.keep_before;
+        if kept || round.stuck[self.me] {
+            return None;
+        }
+        round.order.get(rank + 1).copied()
     }
 
     /// The status to publish now.
     pub fn status(&self, heartbeat: u64, now_s: f64) -> ReceivedStatus {
+        let current = self.final_stamp == Some(self.stamp());
         ReceivedStatus {
             robot: self.me,
             phase: self.phase,
-            epoch: self.final_epoch.unwrap_or(self.epoch),
+            stamp: self.stamp(),
             step_reached: self.step_reached(),
             heartbeat,
             sim_time_s: now_s,
-            waiting: self.is_waiting(),
-            ready: self.execution.as_ref().is_some_and(Execution::is_ready),
+            waiting: current && self.is_waiting(),
+            ready: current && self.execution.as_ref().is_some_and(Execution::is_ready),
+            incarnation: self.incarnation,
+            cell: self.start_cell,
         }
     }
 
     /// The final epoch's path of every robot, once execution has begun (for tests and tools).
     pub fn final_paths(&self) -> Option<Vec<Vec<CellIndex>>> {
-        let e = self.final_epoch?;
+        let f = self.final_stamp?;
         (0..self.paths.len())
-            .map(|r| self.path_of(r, e).map(|p| p.cells.clone()))
+            .map(|r| self.path_of(r, f).map(|p| p.cells.clone()))
             .collect()
     }
 }
@@ -475,14 +1014,37 @@ mod tests {
     use crate::map::parse_scenario;
     use crate::plan::plan_in_order;
 
+    /// A generation-0 world in which nobody owns a body yet.
+    fn join_all(agents: &mut [Agent], scenario: &Scenario) {
+        let bodies: Vec<BodyState> = scenario
+            .robots
+            .iter()
+            .map(|r| BodyState {
+                pose: Pose::at_cell(r.start, scenario.cell_m),
+                lost: false,
+                owner: 0,
+            })
+            .collect();
+        let world = WorldInfo {
+            now_s: 0.0,
+            generation: 0,
+            generation_start_s: 0.0,
+            bodies: &bodies,
+        };
+        for a in agents.iter_mut() {
+            a.on_world(&world);
+        }
+    }
+
     /// Runs the agents of a scenario in one process, delivering every published path to all
     /// of them in a scrambled order, and returns each robot's final path.
     fn run_protocol(scenario: &Scenario, settings: PlanSettings) -> Vec<Option<Vec<CellIndex>>> {
         let n = scenario.robots.len();
         // Start the agents in reverse priority order so that late planners are exercised.
         let mut agents: Vec<Agent> = (1..=n)
-            .map(|id| Agent::new(scenario, id, settings).unwrap())
+            .map(|id| Agent::new(scenario, id, settings, id as u32).unwrap())
             .collect();
+        join_all(&mut agents, scenario);
         let mut inbox: Vec<ReceivedPath> = Vec::new();
         for _round in 0..(4 * n + 8) {
             for i in (0..n).rev() {
@@ -490,10 +1052,12 @@ mod tests {
                 if let Some(p) = actions.publish {
                     inbox.push(ReceivedPath {
                         robot: i,
-                        epoch: p.epoch,
+                        stamp: p.stamp,
                         t0_s: p.t0_s,
                         cells: p.cells,
                         no_path: p.no_path,
+                        rejoin: p.rejoin,
+                        incarnation: i as u32 + 1,
                     });
                 }
             }
@@ -502,7 +1066,7 @@ mod tests {
                     a.on_path(p.clone());
                 }
             }
-            if agents.iter().all(|a| a.final_epoch.is_some()) {
+            if agents.iter().all(|a| a.final_stamp.is_some()) {
                 break;
             }
         }
@@ -510,7 +1074,7 @@ mod tests {
         assert!(finals.windows(2).all(|w| w[0] == w[1]), "agents disagree");
         (0..n)
             .map(|r| {
-                let e = agents[r].final_epoch.unwrap();
+                let e = agents[r].final_stamp.unwrap();
                 agents[r]
                     .path_of(r, e)
                     .and_then(|p| (!p.no_path).then(|| p.cells.clone()))
@@ -615,18 +1179,21 @@ goal = [7, 1]
         let n = scenario.robots.len();
         let settings = PlanSettings::default();
         let mut agents: Vec<Agent> = (1..=n)
-            .map(|id| Agent::new(scenario, id, settings).unwrap())
+            .map(|id| Agent::new(scenario, id, settings, id as u32).unwrap())
             .collect();
+        join_all(&mut agents, scenario);
         for _ in 0..(4 * n + 8) {
             let mut sent = Vec::new();
             for (i, a) in agents.iter_mut().enumerate() {
                 if let Some(p) = a.step(0.0, None).publish {
                     sent.push(ReceivedPath {
                         robot: i,
-                        epoch: p.epoch,
+                        stamp: p.stamp,
                         t0_s: p.t0_s,
                         cells: p.cells,
                         no_path: p.no_path,
+                        rejoin: p.rejoin,
+                        incarnation: i as u32 + 1,
                     });
                 }
             }

@@ -24,6 +24,14 @@ pub enum RuntimeError {
     Usage(String),
     #[error("no world sample from the simulator for {seconds:.1} s: it is gone, stopping")]
     SimulatorGone { seconds: f64 },
+    #[error(
+        "robot {robot}: process {by} drives its body now, so this process ({incarnation}) stops"
+    )]
+    Replaced {
+        robot: usize,
+        by: u32,
+        incarnation: u32,
+    },
     #[error("the run did not end within {seconds:.0} s of sim time")]
     SimTimeLimit { seconds: f64 },
     #[error("{path}: {message}")]

@@ -8,21 +8,40 @@ use crate::control::Pose;
 use crate::map::Scenario;
 use crate::plan::PlanSettings;
 use crate::protocol::{
-    validate_path, validate_status, validate_world, PathHeader, Phase, RunShape, WheelCommand,
-    WireCell, PATH_NO_PATH, WORLD_CLOCK_RUNNING, WORLD_RUN_OVER,
+    own_incarnation, validate_path, validate_status, validate_world, PathHeader, Phase, RunShape,
+    WheelCommand, WireCell, BODY_LOST, PATH_NO_PATH, PATH_REJOIN, WORLD_CLOCK_RUNNING,
+    WORLD_RUN_OVER,
 };
-use crate::robot::Agent;
+use crate::robot::{Agent, BodyState, Role, WorldInfo};
 
 use super::{enter_run, load_scenario, log_rejected, RuntimeError, Validation, WorldView};
 
 /// A status goes out at least this often (wall time), so that a live robot is seen as live.
-const HEARTBEAT: Duration = Duration::from_millis(250);
-/// Without a world sample for this long (wall time) after the first, the simulator is gone.
-const SIM_SILENCE: Duration = Duration::from_secs(5);
+const HEARTBEAT: Duration = Duration::from_millis(100);
+/// Without a world sample for this long (wall time) after the first, the simulator is gone
+/// (it publishes at least ten times a second, also while the clock holds).
+const SIM_SILENCE: Duration = Duration::from_secs(1);
+/// A process that finds another one driving its robot's body gives up after this long (the
+/// simulator may still be finding out that the other one died).
+const OWNER_CONFLICT_PATIENCE: Duration = Duration::from_secs(3);
 /// How often the publishers connect late subscribers (and deliver them the history).
 const CONNECT_EVERY: Duration = Duration::from_millis(20);
 /// The longest sleep between two looks at the clock.
 const IDLE: Duration = Duration::from_millis(100);
+
+/// Fault injection for tests and drills: `FLEET_FAULT_DELAY_PLANNING=ID:SECS` makes robot ID
+/// hold off planning for SECS wall seconds after it starts (it is alive and heard, just slow),
+/// so that a test can kill it while the robots below it wait for its path.
+pub const FAULT_DELAY_PLANNING_ENV: &str = "FLEET_FAULT_DELAY_PLANNING";
+
+/// The planning delay [`FAULT_DELAY_PLANNING_ENV`] asks of robot `id`, if any.
+fn fault_planning_delay(id: usize) -> Option<Duration> {
+    let value = std::env::var(FAULT_DELAY_PLANNING_ENV).ok()?;
+    let (who, secs) = value.split_once(':')?;
+    let secs: f64 = secs.parse().ok()?;
+    (who.parse::<usize>().ok()? == id && secs.is_finite() && secs >= 0.0)
+        .then(|| Duration::from_secs_f64(secs))
+}
 
 /// What `fleet-robot` is told.
 #[derive(Debug, Clone)]
@@ -42,16 +61,41 @@ pub struct RobotOptions {
 /// path and said so: the run reports it), 1 when it failed.
 pub fn run(options: &RobotOptions) -> Result<u8, RuntimeError> {
     let scenario = load_scenario(options.config.as_deref())?;
-    let mut agent = Agent::new(&scenario, options.id, options.settings)
+    let incarnation = own_incarnation();
+    let mut agent = Agent::new(&scenario, options.id, options.settings, incarnation)
         .map_err(|e| RuntimeError::Usage(e.to_string()))?;
     let (_ns, config) = enter_run(&options.run)?;
     let shape = RunShape::new(scenario.robots.len(), &scenario.grid);
-    let bus = Bus::<Ipc>::join(&config, &format!("robot-{}", options.id), shape)?;
+    let bus = Bus::<Ipc>::join(&config, &robot_node_name(options.id, incarnation), shape)?;
     let phase = drive(&bus, &scenario, &mut agent, options)?;
     Ok(match phase {
         Phase::Arrived | Phase::NoPath => 0,
         _ => 1,
     })
+}
+
+/// The iceoryx2 node name of robot `id` run by process `incarnation`: the simulator tells a
+/// dead process of a robot from its live successor by it.
+pub fn robot_node_name(id: usize, incarnation: u32) -> String {
+    format!("robot-{id}-{incarnation}")
+}
+
+/// The robot id and incarnation of a robot node name.
+pub fn parse_robot_node_name(name: &str) -> Option<(usize, u32)> {
+    let rest = name.strip_prefix("robot-")?;
+    let (id, incarnation) = rest.split_once('-')?;
+    Some((id.parse().ok()?, incarnation.parse().ok()?))
+}
+
+/// Whether a message that claims to be from robot `r` comes from the process that drives its
+/// body, as the newest world sample says (anything goes before the first sample, and for a
+/// body nobody drives yet).
+fn from_owner(world: &WorldView, r: usize, incarnation: u32) -> bool {
+    match world.bodies.get(r) {
+        None => true,
+        Some(b) if b.flags & BODY_LOST != 0 => false,
+        Some(b) => b.owner == 0 || b.owner == incarnation,
+    }
 }
 
 fn drive(
@@ -62,6 +106,7 @@ fn drive(
 ) -> Result<Phase, RuntimeError> {
     let n = scenario.robots.len();
     let me = options.id;
+    let incarnation = own_incarnation();
     let validation = Validation::new(scenario, bus.shape().max_path_len);
     let paths_in = bus.path_inlet()?;
     let world_in = bus.world_inlet()?;
@@ -84,6 +129,19 @@ fn drive(
     let mut heartbeat = 0u64;
     let mut last_status_wall: Option<Instant> = None;
     let mut last_connect: Option<Instant> = None;
+    let mut conflict_since: Option<Instant> = None;
+    // The simulator's world publisher: the first one heard; any other is an impostor.
+    let mut world_source: Option<u128> = None;
+    let started = Instant::now();
+    let planning_delay = fault_planning_delay(me);
+    if let Some(d) = planning_delay {
+        tracing::warn!(
+            robot = me,
+            seconds = d.as_secs_f64(),
+            "fault injection: planning held off"
+        );
+    }
+    let mut body_states: Vec<BodyState> = Vec::with_capacity(n);
     let grid = &scenario.grid;
 
     let end = run_until_error(
@@ -98,36 +156,101 @@ fn drive(
                 status_out.update_connections()?;
                 last_connect = Some(Instant::now());
             }
-            paths_in.drain(|header, cells| {
-                let newest = (header.robot as usize)
-                    .checked_sub(1)
-                    .and_then(|r| (r < n).then(|| agent.newest_epoch_of(r)))
-                    .flatten();
-                match validate_path(header, cells, &validation.context(), newest) {
-                    Ok(p) => agent.on_path(p),
-                    Err(e) => log_rejected("path", &e),
+            world_in.drain_with_origin(|origin, header, bodies| {
+                match validate_world(header, bodies, n) {
+                    Ok(()) if *world_source.get_or_insert(origin) != origin => {
+                        tracing::warn!("dropped a world sample from a second world publisher");
+                    }
+                    Ok(()) => {
+                        world.header = *header;
+                        world.bodies.clear();
+                        world.bodies.extend_from_slice(bodies);
+                        fresh_world = true;
+                        last_world_wall = Some(Instant::now());
+                    }
+                    Err(e) => log_rejected("world", &e),
                 }
             })?;
-            status_in.drain(|s| {
-                let newest = (s.robot as usize)
-                    .checked_sub(1)
-                    .and_then(|r| (r < n).then(|| agent.newest_status_epoch_of(r)))
-                    .flatten();
-                match validate_status(&s, n, newest) {
-                    Ok(s) => agent.on_status(s),
-                    Err(e) => log_rejected("status", &e),
+            if fresh_world {
+                body_states.clear();
+                body_states.extend(world.bodies.iter().map(|b| BodyState {
+                    pose: Pose::new(b.x_m, b.y_m, b.heading_rad),
+                    lost: b.flags & BODY_LOST != 0,
+                    owner: b.owner,
+                }));
+                agent.on_world(&WorldInfo {
+                    now_s: world.header.sim_time_s,
+                    generation: world.header.generation,
+                    generation_start_s: world.header.generation_start_s,
+                    bodies: &body_states,
+                });
+            }
+            // Paths and statuses wait in their queues until the first world sample says who
+            // drives which body and what generation the run is in.
+            let world_known = !world.bodies.is_empty();
+            let generation = world.header.generation;
+            if world_known {
+                paths_in.drain(|header, cells| {
+                    let r = (header.robot as usize).wrapping_sub(1);
+                    let newest = (r < n).then(|| agent.newest_stamp_of(r)).flatten();
+                    match validate_path(header, cells, &validation.context(), newest) {
+                        Ok(p) => {
+                            let lost_rejoining = p.rejoin
+                                && world
+                                    .bodies
+                                    .get(r)
+                                    .is_some_and(|b| b.flags & BODY_LOST != 0);
+                            let future = p.stamp.generation > generation;
+                            if !future && (lost_rejoining || from_owner(&world, r, p.incarnation)) {
+                                agent.on_path(p);
+                            } else {
+                                tracing::warn!(
+                                    robot = r + 1,
+                                    incarnation = p.incarnation,
+                                    "dropped a path from a process that does not drive that robot"
+                                );
+                            }
+                        }
+                        Err(e) => log_rejected("path", &e),
+                    }
+                })?;
+                status_in.drain(|s| {
+                    let r = (s.robot as usize).wrapping_sub(1);
+                    let newest = (r < n).then(|| agent.newest_status_stamp_of(r)).flatten();
+                    if r < n && (!from_owner(&world, r, s.incarnation) || s.generation > generation)
+                    {
+                        // A restarted process announcing itself, a stale one, or one claiming a
+                        // generation the simulator has not begun: not the driver.
+                        return;
+                    }
+                    match validate_status(&s, grid, n, newest) {
+                        Ok(s) => agent.on_status(s),
+                        Err(e) => log_rejected("status", &e),
+                    }
+                })?;
+            }
+            match agent.role() {
+                Role::Replaced { by } => {
+                    return Err(RuntimeError::Replaced {
+                        robot: me,
+                        by,
+                        incarnation,
+                    })
                 }
-            })?;
-            world_in.drain(|header, bodies| match validate_world(header, bodies, n) {
-                Ok(()) => {
-                    world.header = *header;
-                    world.bodies.clear();
-                    world.bodies.extend_from_slice(bodies);
-                    fresh_world = true;
-                    last_world_wall = Some(Instant::now());
-                }
-                Err(e) => log_rejected("world", &e),
-            })?;
+                _ => match agent.owner_conflict() {
+                    Some(by) => {
+                        let since = *conflict_since.get_or_insert_with(Instant::now);
+                        if since.elapsed() > OWNER_CONFLICT_PATIENCE {
+                            return Err(RuntimeError::Replaced {
+                                robot: me,
+                                by,
+                                incarnation,
+                            });
+                        }
+                    }
+                    None => conflict_since = None,
+                },
+            }
             let now_s = world.header.sim_time_s;
             let running = world.header.flags & WORLD_CLOCK_RUNNING != 0;
             let due = last_control_s.is_none_or(|t| now_s - t >= 0.5 * control_period_s);
@@ -139,11 +262,12 @@ fn drive(
                 last_control_s = Some(now_s);
                 fresh_world = false;
             }
-            if options.wait_for_sim && last_world_wall.is_none() {
+            let held_off = planning_delay.is_some_and(|d| started.elapsed() < d);
+            if held_off || (options.wait_for_sim && last_world_wall.is_none()) {
                 let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= HEARTBEAT);
                 if heartbeat_due {
                     heartbeat += 1;
-                    status_out.send(agent.status(heartbeat, now_s).to_wire())?;
+                    status_out.send(agent.status(heartbeat, now_s).to_wire(grid))?;
                     last_status_wall = Some(Instant::now());
                 }
                 return Ok(Flow::Continue);
@@ -158,10 +282,13 @@ fn drive(
                 let header = PathHeader {
                     robot: me as u32,
                     priority: scenario.robots[me - 1].priority,
-                    epoch: p.epoch,
+                    epoch: p.stamp.epoch,
                     len: cells.len() as u32,
                     t0_s: p.t0_s,
-                    flags: if p.no_path { PATH_NO_PATH } else { 0 },
+                    flags: if p.no_path { PATH_NO_PATH } else { 0 }
+                        | if p.rejoin { PATH_REJOIN } else { 0 },
+                    generation: p.stamp.generation,
+                    incarnation,
                     _reserved: 0,
                 };
                 paths_out.send_slice_quietly(header, &cells)?;
@@ -176,7 +303,8 @@ fn drive(
                 }
                 tracing::info!(
                     robot = me,
-                    epoch = p.epoch,
+                    generation = p.stamp.generation,
+                    epoch = p.stamp.epoch,
                     cells = cells.len(),
                     no_path = p.no_path,
                     "published a path"
@@ -185,7 +313,7 @@ fn drive(
             if let Some(w) = actions.wheels {
                 wheels_out.send(WheelCommand {
                     robot: me as u32,
-                    _reserved: 0,
+                    incarnation,
                     left_rad_s: w.left_rad_s,
                     right_rad_s: w.right_rad_s,
                     sim_time_s: now_s,
@@ -194,7 +322,7 @@ fn drive(
             let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= HEARTBEAT);
             if actions.status_changed || heartbeat_due {
                 heartbeat += 1;
-                status_out.send(agent.status(heartbeat, now_s).to_wire())?;
+                status_out.send(agent.status(heartbeat, now_s).to_wire(grid))?;
                 last_status_wall = Some(Instant::now());
             }
             if world.header.flags & WORLD_RUN_OVER != 0 {

@@ -14,11 +14,12 @@ use crate::bus::{run_until_error, Bus, Flow, Ipc};
 use crate::control::WheelSpeeds;
 use crate::map::Scenario;
 use crate::protocol::{
-    validate_path, validate_status, validate_wheels, BodyPose, Phase, RunShape, WorldHeader,
-    BODY_WATCHDOG_STOPPED, WORLD_CLOCK_RUNNING, WORLD_RUN_OVER,
+    validate_path, validate_status, validate_wheels, BodyPose, Phase, RunShape, Stamp, WorldHeader,
+    BODY_LOST, BODY_WATCHDOG_STOPPED, WORLD_CLOCK_RUNNING, WORLD_RUN_OVER,
 };
 use crate::sim::{write_trace, SimSettings, TraceRecorder, World, DEFAULT_FRAME_INTERVAL_S};
 
+use super::robot::robot_node_name;
 use super::{enter_run, load_scenario, log_rejected, RuntimeError, Validation};
 
 const HOLD_PUBLISH: Duration = Duration::from_millis(100);
@@ -31,6 +32,19 @@ const LINGER: Duration = Duration::from_millis(300);
 /// wall time (hung, paused or dead) no longer holds the clock; its body runs on its last
 /// command until the watchdog stops it.
 const LOCKSTEP_GRACE: Duration = Duration::from_millis(250);
+/// A robot not heard from for this long is suspect: the simulator looks for its process among
+/// iceoryx2's dead nodes (robots send a status at least every 100 ms).
+const SUSPECT_AFTER: Duration = Duration::from_millis(200);
+/// Listing the nodes costs a few milliseconds; not more often than this.
+const NODE_CHECK_EVERY: Duration = Duration::from_millis(50);
+/// A robot that never announces itself is declared lost this long after the simulator
+/// started (or twice the failure timeout, if longer); should it start later, it rejoins.
+const STARTUP_GRACE_MIN: Duration = Duration::from_secs(5);
+/// The default failure timeout: a robot silent for this long is lost even if its process
+/// lives (it is paused or hung).
+pub const DEFAULT_FAILURE_TIMEOUT: Duration = Duration::from_secs(2);
+/// The default time the run waits for a lost robot to rejoin before it ends without it.
+pub const DEFAULT_REJOIN_WAIT: Duration = Duration::from_secs(3);
 
 /// What `fleet-sim` is told.
 #[derive(Debug, Clone)]
@@ -44,6 +58,24 @@ pub struct SimOptions {
     pub result: Option<PathBuf>,
     /// The run fails when it is not over after this much sim time.
     pub max_sim_time_s: f64,
+    /// A robot silent this long (wall time) is declared lost.
+    pub failure_timeout: Duration,
+    /// Once everyone else is done, how long (wall time) the run waits for lost robots to
+    /// rejoin before it ends without them.
+    pub rejoin_wait: Duration,
+}
+
+/// What happened to one robot, for the summary.
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq, Default)]
+pub struct RobotReport {
+    /// 1-based.
+    pub id: usize,
+    /// The last phase its driving process reported (`lost` when it ended lost).
+    pub phase: String,
+    /// How often the simulator declared it lost.
+    pub times_lost: u32,
+    /// How often a process rejoined for it.
+    pub rejoins: u32,
 }
 
 /// What the simulator saw, for the supervisor's summary.
@@ -57,8 +89,13 @@ pub struct SimResult {
     pub phases: Vec<String>,
     /// Robots (1-based) whose final plan is a no-path record.
     pub unreachable: Vec<usize>,
-    /// The highest epoch any robot published: repair rounds and replans.
+    /// Robots (1-based) that ended the run lost.
+    pub lost: Vec<usize>,
+    /// Planning rounds after the first: repair rounds, and every replan after a loss.
     pub replans: u32,
+    /// Fault generations: how often a robot was declared lost.
+    pub generations: u32,
+    pub robots: Vec<RobotReport>,
     /// Every robot reported a final phase (the run ended by itself).
     pub completed: bool,
 }
@@ -85,6 +122,77 @@ pub fn run(options: &SimOptions) -> Result<SimResult, RuntimeError> {
     Ok(result)
 }
 
+/// The simulator's view of one robot: who drives it, whether it is alive, where it is.
+#[derive(Debug, Clone, Default)]
+struct Tracked {
+    /// The incarnation whose commands drive the body; 0 before anyone announced itself.
+    owner: u32,
+    lost: bool,
+    lost_since: Option<Instant>,
+    last_heard: Option<Instant>,
+    /// Another process that announced itself for this robot, and when it was last heard.
+    newcomer: Option<(u32, Instant)>,
+    phase: Option<Phase>,
+    stamp: Option<Stamp>,
+    path_stamp: Option<Stamp>,
+    no_path: bool,
+    times_lost: u32,
+    rejoins: u32,
+}
+
+impl Tracked {
+    /// Takes `incarnation` as the body's driver if nobody drives it yet.
+    fn claim(&mut self, incarnation: u32) -> bool {
+        if self.owner == 0 && !self.lost && incarnation != 0 {
+            self.owner = incarnation;
+            self.last_heard = Some(Instant::now());
+            return true;
+        }
+        false
+    }
+
+    fn is_owner(&self, incarnation: u32) -> bool {
+        !self.lost && self.owner != 0 && self.owner == incarnation
+    }
+
+    /// Done for this generation: a final phase reported in it.
+    fn is_done(&self, generation: u32) -> bool {
+        self.phase.is_some_and(Phase::is_final)
+            && self.stamp.is_some_and(|s| s.generation == generation)
+    }
+}
+
+/// The run's liveness bookkeeping: generations and who is lost.
+struct Liveness {
+    robots: Vec<Tracked>,
+    generation: u32,
+    generation_start_s: f64,
+    /// Per generation, the highest epoch any path had.
+    epochs: std::collections::BTreeMap<u32, u32>,
+}
+
+impl Liveness {
+    fn declare_lost(&mut self, r: usize, world: &mut World, why: &str) {
+        let t = &mut self.robots[r];
+        if t.lost {
+            return;
+        }
+        t.lost = true;
+        t.owner = 0;
+        t.lost_since = Some(Instant::now());
+        t.times_lost += 1;
+        world.freeze(r);
+        self.generation += 1;
+        self.generation_start_s = world.time_s();
+        tracing::warn!(
+            robot = r + 1,
+            generation = self.generation,
+            t = world.time_s(),
+            "robot lost ({why}); its body is frozen and the others replan"
+        );
+    }
+}
+
 fn simulate(
     bus: &Bus<Ipc>,
     scenario: &Scenario,
@@ -102,10 +210,12 @@ fn simulate(
 
     let tick_s = 1.0 / scenario.controller.control_hz;
     let interval = Duration::from_secs_f64(tick_s / options.speed);
-    let mut phases: Vec<Option<Phase>> = vec![None; n];
-    let mut status_epochs: Vec<Option<u32>> = vec![None; n];
-    let mut path_epochs: Vec<Option<u32>> = vec![None; n];
-    let mut no_path: Vec<bool> = vec![false; n];
+    let mut live = Liveness {
+        robots: vec![Tracked::default(); n],
+        generation: 0,
+        generation_start_s: 0.0,
+        epochs: std::collections::BTreeMap::new(),
+    };
     let mut running = false;
     let mut last_publish: Option<Instant> = None;
     let mut over_since: Option<Instant> = None;
@@ -113,6 +223,9 @@ fn simulate(
     // Per robot: the sim time of the newest wheel command it sent.
     let mut answered_s = vec![f64::NEG_INFINITY; n];
     let mut last_step = Instant::now();
+    let mut last_node_check: Option<Instant> = None;
+    let sim_started = Instant::now();
+    let startup_grace = (2 * options.failure_timeout).max(STARTUP_GRACE_MIN);
 
     let outcome = run_until_error(
         &[
@@ -124,31 +237,90 @@ fn simulate(
         interval.min(HOLD_PUBLISH),
         |_wake| -> Result<Flow, RuntimeError> {
             world_out.update_connections()?;
+            let mut publish_now = false;
+            let generation = live.generation;
             paths_in.drain(|header, cells| {
                 let newest = (header.robot as usize)
                     .checked_sub(1)
-                    .and_then(|r| path_epochs.get(r).copied().flatten());
-                match validate_path(header, cells, &validation.context(), newest) {
-                    Ok(p) => {
-                        path_epochs[p.robot] = Some(p.epoch);
-                        no_path[p.robot] = p.no_path;
-                        let cells: Vec<_> = if p.no_path {
-                            Vec::new()
-                        } else {
-                            p.cells.iter().map(|&c| scenario.grid.cell(c)).collect()
-                        };
-                        recorder.record_plan(p.robot + 1, p.epoch, p.t0_s, &cells);
+                    .and_then(|r| live.robots.get(r))
+                    .and_then(|t| t.path_stamp);
+                let p = match validate_path(header, cells, &validation.context(), newest) {
+                    Ok(p) => p,
+                    Err(e) => return log_rejected("path", &e),
+                };
+                let t = &mut live.robots[p.robot];
+                publish_now |= t.claim(p.incarnation);
+                if p.rejoin && t.lost {
+                    if p.stamp.generation != live.generation {
+                        tracing::info!(
+                            robot = p.robot + 1,
+                            "ignored a rejoin path of an old generation"
+                        );
+                        return;
                     }
-                    Err(e) => log_rejected("path", &e),
+                    t.lost = false;
+                    t.lost_since = None;
+                    t.owner = p.incarnation;
+                    t.last_heard = Some(Instant::now());
+                    t.rejoins += 1;
+                    t.newcomer = None;
+                    world.release(p.robot);
+                    publish_now = true;
+                    tracing::info!(
+                        robot = p.robot + 1,
+                        incarnation = p.incarnation,
+                        "robot rejoined"
+                    );
+                } else if !t.is_owner(p.incarnation) {
+                    tracing::warn!(
+                        robot = p.robot + 1,
+                        incarnation = p.incarnation,
+                        "dropped a path from a process that does not drive that robot"
+                    );
+                    return;
                 }
+                t.path_stamp = Some(p.stamp);
+                t.no_path = p.no_path;
+                let e = live.epochs.entry(p.stamp.generation).or_default();
+                *e = (*e).max(p.stamp.epoch);
+                let cells: Vec<_> = if p.no_path {
+                    Vec::new()
+                } else {
+                    p.cells.iter().map(|&c| scenario.grid.cell(c)).collect()
+                };
+                recorder.record_plan(p.robot + 1, p.stamp.epoch, p.t0_s, &cells);
             })?;
+            let mut check_nodes = false;
             status_in.drain(|s| {
-                let newest = (s.robot as usize)
+                let Some(t) = (s.robot as usize)
                     .checked_sub(1)
-                    .and_then(|r| status_epochs.get(r).copied().flatten());
-                match validate_status(&s, n, newest) {
+                    .and_then(|r| live.robots.get_mut(r))
+                else {
+                    return log_rejected(
+                        "status",
+                        &crate::protocol::Rejected::UnknownRobot {
+                            robot: s.robot,
+                            robots: n,
+                        },
+                    );
+                };
+                publish_now |= t.claim(s.incarnation);
+                if !t.is_owner(s.incarnation) {
+                    // A restarted process announcing itself, or a second one for the robot.
+                    if t.newcomer.is_none() {
+                        tracing::info!(
+                            robot = s.robot,
+                            incarnation = s.incarnation,
+                            "a new process announced itself for a robot"
+                        );
+                    }
+                    t.newcomer = Some((s.incarnation, Instant::now()));
+                    check_nodes |= !t.lost;
+                    return;
+                }
+                match validate_status(&s, &scenario.grid, n, t.stamp) {
                     Ok(s) => {
-                        if phases[s.robot] != Some(s.phase) {
+                        if t.phase != Some(s.phase) {
                             tracing::info!(
                                 robot = s.robot + 1,
                                 phase = s.phase.name(),
@@ -156,16 +328,20 @@ fn simulate(
                                 "robot phase"
                             );
                         }
-                        phases[s.robot] = Some(s.phase);
-                        status_epochs[s.robot] = Some(s.epoch);
+                        t.last_heard = Some(Instant::now());
+                        t.phase = Some(s.phase);
+                        t.stamp = Some(s.stamp);
                         recorder.set_waiting(s.robot, s.waiting);
                     }
                     Err(e) => log_rejected("status", &e),
                 }
             })?;
-            let now_s = world.time_s();
             wheels_in.drain(|w| match validate_wheels(&w, n) {
                 Ok(r) => {
+                    if !live.robots[r].is_owner(w.incarnation) {
+                        return;
+                    }
+                    live.robots[r].last_heard = Some(Instant::now());
                     answered_s[r] = answered_s[r].max(w.sim_time_s);
                     let speeds = WheelSpeeds::new(w.left_rad_s, w.right_rad_s);
                     if let Err(e) = world.set_wheels(r, speeds, w.sim_time_s) {
@@ -174,20 +350,96 @@ fn simulate(
                 }
                 Err(e) => log_rejected("wheels", &e),
             })?;
-            let ready = |p: &Option<Phase>| p.is_some_and(|p| p >= Phase::Executing);
+
+            // Who is lost: a dead process (iceoryx2 keeps its node until it is cleaned up),
+            // or one silent past the failure timeout.
+            let suspect = live.robots.iter().any(|t| {
+                t.owner != 0 && !t.lost && t.last_heard.is_some_and(|h| h.elapsed() > SUSPECT_AFTER)
+            });
+            // Once the run is over the robots leave; that is no loss.
+            let over = over_since.is_some();
+            if !over
+                && (suspect || check_nodes)
+                && last_node_check.is_none_or(|c: Instant| c.elapsed() >= NODE_CHECK_EVERY)
+            {
+                last_node_check = Some(Instant::now());
+                let census = bus.node_census();
+                let alive: std::collections::HashSet<&str> =
+                    census.alive.iter().map(String::as_str).collect();
+                for r in 0..n {
+                    let t = &live.robots[r];
+                    let suspect = t.last_heard.is_some_and(|h| h.elapsed() > SUSPECT_AFTER)
+                        || t.newcomer.is_some();
+                    if t.owner == 0 || t.lost || !suspect {
+                        continue;
+                    }
+                    // Its node is dead, or gone: a process that starts removes the nodes of
+                    // dead ones (the restarted robot may have done so already).
+                    if !alive.contains(robot_node_name(r + 1, t.owner).as_str()) {
+                        live.declare_lost(r, &mut world, "its process died");
+                    } else if let Some((other, _)) = live.robots[r].newcomer.take() {
+                        tracing::warn!(
+                            robot = r + 1,
+                            incarnation = other,
+                            "a second process claims a robot whose driver lives; ignored"
+                        );
+                    }
+                }
+            }
+            for r in 0..n {
+                let t = &live.robots[r];
+                let silent = t.last_heard.map_or(Duration::ZERO, |h| h.elapsed());
+                if !over && t.owner != 0 && !t.lost && silent > options.failure_timeout {
+                    let why = format!("silent for {:.1} s", silent.as_secs_f64());
+                    live.declare_lost(r, &mut world, &why);
+                }
+            }
+            // A robot whose process never announced itself (it died at start-up, or was
+            // never started) must not hold up the others for ever either.
+            if !over && sim_started.elapsed() > startup_grace {
+                for r in 0..n {
+                    let t = &live.robots[r];
+                    if t.owner == 0 && !t.lost && t.last_heard.is_none() {
+                        live.declare_lost(r, &mut world, "it never announced itself");
+                    }
+                }
+            }
+            publish_now |= live.generation != generation;
+
             let mut just_started = false;
-            if !running && phases.iter().all(ready) {
+            let generation = live.generation;
+            let planned = |t: &Tracked| {
+                t.lost
+                    || (t.phase.is_some_and(Phase::has_final_plan)
+                        && t.stamp.is_some_and(|s| s.generation == generation))
+            };
+            if !running && live.robots.iter().all(planned) {
                 running = true;
                 just_started = true;
                 // The robots answer the first running sample; the grace counts from it.
                 last_step = Instant::now();
                 tracing::info!(robots = n, "every robot has its plan; the clock starts");
             }
-            let all_final = phases.iter().all(|p| p.is_some_and(Phase::is_final));
-            if all_final && over_since.is_none() {
+            let finished = |t: &Tracked| {
+                if t.lost {
+                    let waited = t
+                        .lost_since
+                        .is_some_and(|l| l.elapsed() >= options.rejoin_wait);
+                    let coming = t
+                        .newcomer
+                        .is_some_and(|(_, h)| h.elapsed() < options.failure_timeout);
+                    waited && !coming
+                } else {
+                    t.is_done(generation)
+                }
+            };
+            if live.robots.iter().all(finished) && over_since.is_none() {
                 over_since = Some(Instant::now());
             }
-            let driving = |i: usize| phases[i].is_some_and(|p| !p.is_final());
+            let driving = |i: usize| {
+                let t = &live.robots[i];
+                t.owner != 0 && !t.lost && t.phase.is_some_and(|p| !p.is_final())
+            };
             let all_answered =
                 (0..n).all(|i| !driving(i) || answered_s[i] >= world.time_s() - 1e-9);
             let since_step = last_step.elapsed();
@@ -197,6 +449,7 @@ fn simulate(
                 && (all_answered || since_step >= LOCKSTEP_GRACE);
             if step_now {
                 last_step = Instant::now();
+                let now_s = world.time_s();
                 let events = world.step(tick_s);
                 for e in &events {
                     if e.is_collision() {
@@ -207,8 +460,9 @@ fn simulate(
                 recorder.offer_frame(&world);
             }
             let hold_due = last_publish.is_none_or(|t| t.elapsed() >= HOLD_PUBLISH);
-            if step_now || just_started || hold_due || over_since.is_some() {
+            if step_now || just_started || hold_due || publish_now || over_since.is_some() {
                 for (i, (b, p)) in bodies.iter_mut().zip(world.poses()).enumerate() {
+                    let t = &live.robots[i];
                     *b = BodyPose {
                         x_m: p.x_m,
                         y_m: p.y_m,
@@ -217,8 +471,8 @@ fn simulate(
                             BODY_WATCHDOG_STOPPED
                         } else {
                             0
-                        },
-                        _reserved: 0,
+                        } | if t.lost { BODY_LOST } else { 0 },
+                        owner: t.owner,
                     };
                 }
                 let clearance = world.min_clearance_m();
@@ -230,11 +484,12 @@ fn simulate(
                     } else {
                         -1.0
                     },
+                    generation_start_s: live.generation_start_s,
                     robots: n as u32,
                     flags: (u32::from(running) * WORLD_CLOCK_RUNNING)
                         | (u32::from(over_since.is_some()) * WORLD_RUN_OVER),
                     collisions: world.collisions() as u32,
-                    _reserved: 0,
+                    generation: live.generation,
                 };
                 world_out.send_slice(header, &bodies)?;
                 last_publish = Some(Instant::now());
@@ -251,16 +506,46 @@ fn simulate(
         },
     );
     let completed = over_since.is_some();
+    let phase_name = |t: &Tracked| {
+        if t.lost {
+            Phase::Lost.name()
+        } else {
+            t.phase.map_or("unknown", Phase::name)
+        }
+    };
     let result = SimResult {
         collisions: world.collisions(),
         min_clearance_m: Some(world.min_clearance_m()).filter(|c| c.is_finite()),
         sim_time_s: world.time_s(),
-        phases: phases
+        phases: live
+            .robots
             .iter()
-            .map(|p| p.map_or("unknown", Phase::name).to_string())
+            .map(|t| phase_name(t).to_string())
             .collect(),
-        unreachable: (0..n).filter(|&r| no_path[r]).map(|r| r + 1).collect(),
-        replans: path_epochs.iter().flatten().copied().max().unwrap_or(0),
+        unreachable: (0..n)
+            .filter(|&r| {
+                let t = &live.robots[r];
+                !t.lost && t.no_path && t.phase == Some(Phase::NoPath)
+            })
+            .map(|r| r + 1)
+            .collect(),
+        lost: (0..n)
+            .filter(|&r| live.robots[r].lost)
+            .map(|r| r + 1)
+            .collect(),
+        replans: live.epochs.values().sum::<u32>() + live.generation,
+        generations: live.generation,
+        robots: live
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(r, t)| RobotReport {
+                id: r + 1,
+                phase: phase_name(t).to_string(),
+                times_lost: t.times_lost,
+                rejoins: t.rejoins,
+            })
+            .collect(),
         completed,
     };
     if let Some(path) = &options.trace {

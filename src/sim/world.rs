@@ -37,6 +37,8 @@ struct RobotBody {
     /// Sim time the last accepted command was computed for.
     last_command_s: Option<f64>,
     stopped_by_watchdog: bool,
+    /// Declared lost: stopped where it stands, deaf to wheel commands until released.
+    frozen: bool,
 }
 
 /// Who is touching whom (or what); the smaller body first, so each contact has one key.
@@ -97,6 +99,7 @@ impl World {
                 wheels: WheelSpeeds::STOP,
                 last_command_s: None,
                 stopped_by_watchdog: false,
+                frozen: false,
             };
             scenario.robots.len()
         ];
@@ -226,6 +229,9 @@ impl World {
                 time_s: sim_time_s,
             });
         }
+        if body.frozen {
+            return Ok(false);
+        }
         // A command cannot claim to be from the future and so extend its own lease.
         let command_s = sim_time_s.min(self.time_s);
         let outdated = body.last_command_s.is_some_and(|last| command_s < last);
@@ -242,6 +248,27 @@ impl World {
             });
         }
         Ok(true)
+    }
+
+    /// Stops a robot's body at once and makes it deaf to wheel commands (its process was
+    /// declared lost): it stays exactly where it is until [`World::release`].
+    pub fn freeze(&mut self, robot: usize) {
+        if let Some(body) = self.robots.get_mut(robot) {
+            body.frozen = true;
+            body.wheels = WheelSpeeds::STOP;
+        }
+    }
+
+    /// Lets a frozen body obey wheel commands again (a process rejoined for it).
+    pub fn release(&mut self, robot: usize) {
+        if let Some(body) = self.robots.get_mut(robot) {
+            body.frozen = false;
+            body.last_command_s = None;
+        }
+    }
+
+    pub fn is_frozen(&self, robot: usize) -> bool {
+        self.robots.get(robot).is_some_and(|b| b.frozen)
     }
 
     /// Advances the world by `dt_s` sim seconds (in sub-steps of at most

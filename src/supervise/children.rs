@@ -30,6 +30,8 @@ pub fn sibling_binary(name: &str) -> Result<PathBuf, RuntimeError> {
 pub struct Children {
     running: Vec<(String, Child)>,
     exited: Vec<(String, ExitStatus)>,
+    /// How many of `exited` [`Children::newly_exited`] has handed out.
+    reported: usize,
 }
 
 impl Children {
@@ -51,6 +53,23 @@ impl Children {
             .iter()
             .find(|(n, _)| n == name)
             .map(|(_, status)| *status)
+    }
+
+    /// Children that exited since the last call, with their exit status.
+    pub fn newly_exited(&mut self) -> Vec<(String, ExitStatus)> {
+        self.reap();
+        let new = self.exited[self.reported..].to_vec();
+        self.reported = self.exited.len();
+        new
+    }
+
+    /// The process ids of the running children whose name starts with `prefix`.
+    pub fn pids(&self, prefix: &str) -> Vec<(String, u32)> {
+        self.running
+            .iter()
+            .filter(|(n, _)| n.starts_with(prefix))
+            .map(|(n, c)| (n.clone(), c.id()))
+            .collect()
     }
 
     fn reap(&mut self) {

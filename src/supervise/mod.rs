@@ -18,10 +18,11 @@ use crate::bus::{run_until_error, Bus, Flow, Ipc, LoopEnd, RunNamespace};
 use crate::map::Scenario;
 use crate::protocol::{validate_status, Phase, RunShape, WORLD_RUN_OVER};
 use crate::runtime::sim::SimResult;
+use crate::runtime::sim::{DEFAULT_FAILURE_TIMEOUT, DEFAULT_REJOIN_WAIT};
 use crate::runtime::{log_rejected, RuntimeError};
 
 pub use children::{sibling_binary, Children};
-pub use summary::Summary;
+pub use summary::{RobotDetail, Summary};
 
 /// What `fleet up` was asked to run.
 #[derive(Debug, Clone)]
@@ -41,6 +42,41 @@ pub struct UpOptions {
     /// Benchmark mode: start the robots first, and the simulator (which opens their planning
     /// gate) only when all of them are connected; measure the planning pipeline.
     pub gate: bool,
+    /// Start a robot process again when it dies before the run is over.
+    pub restart: RestartPolicy,
+    /// At most this many restarts per robot.
+    pub max_restarts: u32,
+    /// A robot silent this long is declared lost (the simulator's `--failure-timeout`).
+    pub failure_timeout: Duration,
+}
+
+/// What `fleet up` does when a robot process dies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RestartPolicy {
+    /// Start it again (up to the restart limit); it rejoins the run.
+    #[default]
+    OnFailure,
+    /// Leave it dead: its body stays frozen and the others plan around it.
+    Never,
+}
+
+impl UpOptions {
+    /// The defaults for `config`: speed 1, restarts on failure (at most 3 per robot).
+    pub fn new(config: Option<PathBuf>) -> Self {
+        Self {
+            config,
+            speed: 1.0,
+            trace: None,
+            run: None,
+            robot_args: Vec::new(),
+            timeout: Duration::from_secs(600),
+            progress: false,
+            gate: false,
+            restart: RestartPolicy::OnFailure,
+            max_restarts: 3,
+            failure_timeout: DEFAULT_FAILURE_TIMEOUT,
+        }
+    }
 }
 
 /// What benchmark mode measured.
@@ -104,6 +140,10 @@ pub fn up(
         Some(path) => vec!["--config".to_string(), absolute(path).display().to_string()],
         None => Vec::new(),
     };
+    let rejoin_wait = match options.restart {
+        RestartPolicy::OnFailure => DEFAULT_REJOIN_WAIT,
+        RestartPolicy::Never => Duration::ZERO,
+    };
     let mut sim = Command::new(&sim_bin);
     sim.arg("--run")
         .arg(&run)
@@ -111,7 +151,11 @@ pub fn up(
         .arg("--speed")
         .arg(options.speed.to_string())
         .arg("--result")
-        .arg(&result_file);
+        .arg(&result_file)
+        .arg("--failure-timeout")
+        .arg(options.failure_timeout.as_secs_f64().to_string())
+        .arg("--rejoin-wait")
+        .arg(rejoin_wait.as_secs_f64().to_string());
     if let Some(trace) = &options.trace {
         sim.arg("--trace").arg(absolute(trace));
     }
@@ -119,23 +163,27 @@ pub fn up(
         children.spawn("fleet-sim", &mut sim)?;
     }
     let spawned = Instant::now();
-    for robot in &scenario.robots {
+    let robot_command = |id: usize| {
         let mut cmd = Command::new(&robot_bin);
         cmd.arg("--run")
             .arg(&run)
             .args(&config_args)
             .arg("--id")
-            .arg(robot.id.to_string())
+            .arg(id.to_string())
             .args(&options.robot_args);
         if options.gate {
             cmd.arg("--wait-for-sim");
         }
-        children.spawn(&format!("fleet-robot {}", robot.id), &mut cmd)?;
+        cmd
+    };
+    for robot in &scenario.robots {
+        children.spawn(&robot_name(robot.id), &mut robot_command(robot.id))?;
     }
+    let mut restarts = vec![0u32; n];
     tracing::info!(run = %run, robots = n, "spawned the simulator and the robots");
 
     let mut phases: Vec<Option<Phase>> = vec![None; n];
-    let mut epochs: Vec<Option<u32>> = vec![None; n];
+    let mut epochs: Vec<Option<crate::protocol::Stamp>> = vec![None; n];
     let mut sim_time_s = 0.0;
     let mut run_over = false;
     let mut ending = Ending::Completed;
@@ -148,6 +196,7 @@ pub fn up(
     let mut first_world: Option<Instant> = None;
     let mut path_arrivals: Vec<Option<(u32, Instant)>> = vec![None; n];
     let mut rss_taken = false;
+    let mut world_source: Option<u128> = None;
     let end = run_until_error(
         &[
             status_in.listener(),
@@ -161,15 +210,21 @@ pub fn up(
                 let newest = (s.robot as usize)
                     .checked_sub(1)
                     .and_then(|r| epochs.get(r).copied().flatten());
-                match validate_status(&s, n, newest) {
+                // For the progress line only: the newest status of whichever process.
+                let _ = newest;
+                match validate_status(&s, &scenario.grid, n, None) {
                     Ok(s) => {
                         phases[s.robot] = Some(s.phase);
-                        epochs[s.robot] = Some(s.epoch);
+                        epochs[s.robot] = Some(s.stamp);
                     }
                     Err(e) => log_rejected("status", &e),
                 }
             })?;
-            world_in.drain(|h, _| {
+            world_in.drain_with_origin(|origin, h, _| {
+                // The simulator's samples only (the first world publisher heard).
+                if *world_source.get_or_insert(origin) != origin {
+                    return;
+                }
                 sim_time_s = h.sim_time_s;
                 run_over |= h.flags & WORLD_RUN_OVER != 0;
                 first_world.get_or_insert_with(Instant::now);
@@ -187,9 +242,7 @@ pub fn up(
                 children.spawn("fleet-sim", &mut sim)?;
                 sim_spawned = true;
             }
-            let all_planned = phases
-                .iter()
-                .all(|p| p.is_some_and(|p| p >= Phase::Executing));
+            let all_planned = phases.iter().all(|p| p.is_some_and(Phase::has_final_plan));
             if all_planned && !rss_taken {
                 rss_taken = true;
                 let rss = children.robot_rss_kib();
@@ -197,6 +250,28 @@ pub fn up(
                 timings.rss_kib_mean = rss.iter().sum::<u64>() as f64 / rss.len().max(1) as f64;
             }
             progress.show(&phases, sim_time_s);
+            for (name, status) in children.newly_exited() {
+                let Some(id) = name
+                    .strip_prefix("fleet-robot ")
+                    .and_then(|i| i.parse().ok())
+                else {
+                    continue;
+                };
+                let id: usize = id;
+                if status.success() || run_over {
+                    continue;
+                }
+                let r = id - 1;
+                let allowed = options.restart == RestartPolicy::OnFailure
+                    && restarts[r] < options.max_restarts;
+                if allowed {
+                    restarts[r] += 1;
+                    tracing::warn!(robot = id, status = %status, restart = restarts[r], "a robot process died; starting it again");
+                    children.spawn(&name, &mut robot_command(id))?;
+                } else {
+                    tracing::warn!(robot = id, status = %status, "a robot process died; not restarting it");
+                }
+            }
             if children.exited("fleet-sim").is_some() {
                 if !run_over && !result_file.exists() {
                     ending = Ending::SimulatorFailed;
@@ -222,12 +297,11 @@ pub fn up(
         timings.connected_to_last_path_ms =
             last.saturating_duration_since(first).as_secs_f64() * 1e3;
     }
-    // The robots leave by themselves once the simulator says the run is over; give them a
-    // moment, then stop whoever is left.
-    let grace = if ending == Ending::Completed {
-        Duration::from_secs(5)
-    } else {
-        Duration::from_millis(200)
+    // The robots leave by themselves once the simulator says the run is over, or once it
+    // has gone silent; give them a moment, then stop whoever is left.
+    let grace = match ending {
+        Ending::Completed | Ending::SimulatorFailed => Duration::from_secs(5),
+        _ => Duration::from_millis(200),
     };
     children.wait_all(grace);
     children.kill_all();
@@ -235,16 +309,22 @@ pub fn up(
     let sim_result: Option<SimResult> = std::fs::read_to_string(&result_file)
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
-    let summary = Summary::new(
+    let mut summary = Summary::new(
         scenario,
         sim_result.as_ref(),
         &phases,
         started.elapsed().as_secs_f64(),
     );
+    summary.set_restarts(&restarts);
     for (name, code) in failed_children {
         tracing::warn!(process = %name, code = ?code, "a process failed");
     }
     Ok((summary, ending, timings))
+}
+
+/// The supervisor's name of robot `id`'s process.
+fn robot_name(id: usize) -> String {
+    format!("fleet-robot {id}")
 }
 
 fn absolute(path: &Path) -> PathBuf {
@@ -279,7 +359,7 @@ impl Progress {
 
     fn show(&mut self, phases: &[Option<Phase>], sim_time_s: f64) {
         let count = |f: &dyn Fn(Phase) -> bool| phases.iter().flatten().filter(|p| f(**p)).count();
-        let planned = count(&|p| p >= Phase::Planned);
+        let planned = count(&|p| p == Phase::Planned || p.has_final_plan());
         let moving = count(&|p| p == Phase::Executing);
         let arrived = count(&|p| p == Phase::Arrived);
         let stuck = count(&|p| p == Phase::NoPath || p == Phase::Failed);

@@ -21,13 +21,49 @@ pub struct Summary {
     pub unreachable: Vec<usize>,
     pub sim_time_s: f64,
     pub wall_s: f64,
+    /// Robot ids (1-based) that ended the run lost (their process died and did not come
+    /// back): a failure.
+    pub lost: Vec<usize>,
+    /// What happened to each robot.
+    pub details: Vec<RobotDetail>,
     /// Whether the simulator saw every robot finish (not part of the contract's verdict
     /// fields, but what tells a finished run from one cut short).
     #[serde(skip)]
     pub completed: bool,
 }
 
+/// One robot's story in the summary.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RobotDetail {
+    pub id: usize,
+    /// `reached`, `unreachable`, `lost`, or the last phase it reported.
+    pub outcome: String,
+    /// How often the supervisor started its process again.
+    pub restarts: u32,
+    /// How often the simulator declared it lost (its process died, or was silent too long).
+    pub times_lost: u32,
+    /// How often a process of it rejoined the run.
+    pub rejoins: u32,
+}
+
+fn outcome_name(phase: &str) -> String {
+    match phase {
+        "arrived" => "reached",
+        "no-path" => "unreachable",
+        other => other,
+    }
+    .to_string()
+}
+
 impl Summary {
+    /// Records the supervisor's restarts per robot (index = id − 1).
+    pub fn set_restarts(&mut self, restarts: &[u32]) {
+        self.restarts = restarts.iter().sum();
+        for d in &mut self.details {
+            d.restarts = restarts.get(d.id - 1).copied().unwrap_or(0);
+        }
+    }
+
     /// From the simulator's result when there is one, else from what the supervisor saw.
     pub fn new(
         scenario: &Scenario,
@@ -46,8 +82,7 @@ impl Summary {
                     .phases
                     .iter()
                     .filter(|p| *p == Phase::Arrived.name())
-                    .count()
-                    .max(reached_seen),
+                    .count(),
                 collisions: sim.collisions,
                 min_clearance_m: sim.min_clearance_m.map(|c| (c * 1e4).round() / 1e4),
                 restarts: 0,
@@ -55,6 +90,18 @@ impl Summary {
                 unreachable: sim.unreachable.clone(),
                 sim_time_s: (sim.sim_time_s * 1e3).round() / 1e3,
                 wall_s: (wall_s * 1e3).round() / 1e3,
+                lost: sim.lost.clone(),
+                details: sim
+                    .robots
+                    .iter()
+                    .map(|r| RobotDetail {
+                        id: r.id,
+                        outcome: outcome_name(&r.phase),
+                        restarts: 0,
+                        times_lost: r.times_lost,
+                        rejoins: r.rejoins,
+                    })
+                    .collect(),
                 completed: sim.completed,
             },
             None => Self {
@@ -72,6 +119,18 @@ impl Summary {
                     .collect(),
                 sim_time_s: 0.0,
                 wall_s: (wall_s * 1e3).round() / 1e3,
+                lost: Vec::new(),
+                details: phases
+                    .iter()
+                    .enumerate()
+                    .map(|(r, p)| RobotDetail {
+                        id: r + 1,
+                        outcome: outcome_name(p.map_or("unknown", Phase::name)),
+                        restarts: 0,
+                        times_lost: 0,
+                        rejoins: 0,
+                    })
+                    .collect(),
                 completed: false,
             },
         }
@@ -99,15 +158,17 @@ impl Summary {
     /// One line for people.
     pub fn line(&self) -> String {
         format!(
-            "reached {}/{}  collisions {}  min clearance {}  replans {}  unreachable {:?}  \
-             sim {:.1} s  wall {:.2} s",
+            "reached {}/{}  collisions {}  min clearance {}  replans {}  restarts {}  \
+             unreachable {:?}  lost {:?}  sim {:.1} s  wall {:.2} s",
             self.reached,
             self.robots,
             self.collisions,
             self.min_clearance_m
                 .map_or("-".to_string(), |c| format!("{c:.3} m")),
             self.replans,
+            self.restarts,
             self.unreachable,
+            self.lost,
             self.sim_time_s,
             self.wall_s
         )

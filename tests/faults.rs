@@ -1,0 +1,515 @@
+//! Faults with real processes: robots killed (SIGKILL) while planning and while moving, two at
+//! once, the same one twice, with and without restarts; robots paused (SIGSTOP/SIGCONT) for
+//! less and for more than the failure timeout; the simulator killed; the supervisor killed; a
+//! rogue publisher; two runs of one config at once. Every test runs in its own run namespace
+//! and waits for conditions (log lines, processes) with generous deadlines, never for a fixed
+//! time; a guard kills every process of the run and removes its files, also on failure.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use fleet::bus::RunNamespace;
+
+const FLEET: &str = env!("CARGO_BIN_EXE_fleet");
+const FLEET_ROGUE: &str = env!("CARGO_BIN_EXE_fleet-rogue");
+/// Only stops a hung test; runs take seconds.
+const DEADLINE: Duration = Duration::from_secs(240);
+const CITY: &str = "configs/random-32-32-10-32.toml";
+/// Fault events at info level, the rest at warn.
+const LOG_FILTER: &str = "warn,fleet::runtime::sim=info";
+
+fn repo(path: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
+}
+
+/// The processes whose command line holds `--run NAME` (and `extra`, if given), by pid.
+fn processes_of(run: &str, extra: &[&str]) -> Vec<u32> {
+    let mut pids = Vec::new();
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return pids;
+    };
+    for entry in dir.flatten() {
+        let Some(pid) = entry
+            .file_name()
+            .to_str()
+            .and_then(|s| s.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        let Ok(raw) = std::fs::read(entry.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<&[u8]> = raw.split(|&b| b == 0).collect();
+        let has_run = args
+            .windows(2)
+            .any(|w| w[0] == b"--run" && w[1] == run.as_bytes());
+        let has_extra = extra.is_empty()
+            || args
+                .windows(extra.len())
+                .any(|w| w.iter().zip(extra).all(|(a, b)| *a == b.as_bytes()));
+        let is_program = |name: &str| args.first().is_some_and(|a| a.ends_with(name.as_bytes()));
+        if has_run && has_extra && !is_program("fleet-rogue") {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+fn signal(pid: u32, sig: libc::c_int) {
+    // SAFETY: kill(2) has no memory effects; a stale pid only makes it fail.
+    unsafe {
+        libc::kill(pid as libc::pid_t, sig);
+    }
+}
+
+/// One test's run of `fleet up`: unique name and directory, stderr in a file; on drop it
+/// kills the supervisor and every process of the run and removes the run's files.
+struct Run {
+    name: String,
+    base: PathBuf,
+    child: Option<Child>,
+}
+
+impl Run {
+    fn new(test: &str) -> Self {
+        static COUNTER: AtomicUsize = AtomicUsize::new(0);
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let name = format!("f-{test}-{}-{n}", std::process::id());
+        let base = std::env::temp_dir().join(format!("fleet-fault-{}-{n}", std::process::id()));
+        std::fs::create_dir_all(&base).unwrap();
+        Self {
+            name,
+            base,
+            child: None,
+        }
+    }
+
+    fn file(&self, name: &str) -> PathBuf {
+        self.base.join(name)
+    }
+
+    /// Starts `fleet up CONFIG --speed SPEED --summary … extra…` with `env`.
+    fn up(&mut self, config: &str, speed: &str, extra: &[&str], env: &[(&str, &str)]) {
+        let log = std::fs::File::create(self.file("up.log")).unwrap();
+        let mut cmd = Command::new(FLEET);
+        cmd.arg("up")
+            .arg(repo(config))
+            .args(["--speed", speed, "--run", &self.name, "--summary"])
+            .arg(self.file("summary.json"))
+            .args(extra)
+            .env("FLEET_RUN_DIR", &self.base)
+            .env("RUST_LOG", LOG_FILTER)
+            .stdout(Stdio::null())
+            .stderr(log);
+        for (k, v) in env {
+            cmd.env(k, v);
+        }
+        self.child = Some(cmd.spawn().unwrap());
+    }
+
+    fn log(&self) -> String {
+        std::fs::read_to_string(self.file("up.log")).unwrap_or_default()
+    }
+
+    /// Waits until the log has a line for which `pred` holds.
+    fn wait_for_line(&self, what: &str, pred: impl Fn(&str) -> bool) {
+        let started = Instant::now();
+        while !self.log().lines().any(&pred) {
+            assert!(
+                started.elapsed() < DEADLINE,
+                "no log line {what} in time; log:\n{}",
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Waits until the robots are moving (the supervisor's progress says so).
+    fn wait_until_moving(&self) {
+        self.wait_for_line("with robots moving", |l| {
+            l.contains("fleet up: planned")
+                && l.split("moving ")
+                    .nth(1)
+                    .and_then(|r| r.split(',').next())
+                    .and_then(|m| m.trim().parse::<usize>().ok())
+                    .is_some_and(|m| m > 0)
+        });
+    }
+
+    /// The live process of robot `id` (waits for it to exist).
+    fn robot_pid(&self, id: usize) -> u32 {
+        let id = id.to_string();
+        let started = Instant::now();
+        loop {
+            if let Some(&pid) = processes_of(&self.name, &["--id", &id]).first() {
+                return pid;
+            }
+            assert!(started.elapsed() < DEADLINE, "robot {id} never started");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    fn sim_pid(&self) -> u32 {
+        let started = Instant::now();
+        loop {
+            let sims: Vec<u32> = processes_of(&self.name, &[])
+                .into_iter()
+                .filter(|pid| {
+                    std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| {
+                        c.split(|&b| b == 0)
+                            .next()
+                            .is_some_and(|a| a.ends_with(b"fleet-sim"))
+                    })
+                })
+                .collect();
+            if let Some(&pid) = sims.first() {
+                return pid;
+            }
+            assert!(started.elapsed() < DEADLINE, "the simulator never started");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// Waits for `fleet up` to end; returns its exit code.
+    fn wait(&mut self) -> i32 {
+        let child = self.child.as_mut().unwrap();
+        let started = Instant::now();
+        loop {
+            if let Some(status) = child.try_wait().unwrap() {
+                return status.code().unwrap_or(-1);
+            }
+            assert!(
+                started.elapsed() < DEADLINE,
+                "the run did not end in time; log:\n{}",
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn summary(&self) -> serde_json::Value {
+        let text = std::fs::read_to_string(self.file("summary.json"))
+            .unwrap_or_else(|e| panic!("no summary ({e}); log:\n{}", self.log()));
+        serde_json::from_str(&text).unwrap()
+    }
+
+    /// Waits until no process of the run is left.
+    fn wait_for_no_processes(&self, within: Duration) -> bool {
+        let started = Instant::now();
+        while !processes_of(&self.name, &[]).is_empty() {
+            if started.elapsed() > within {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        true
+    }
+
+    fn shm_files(&self) -> usize {
+        let ns = RunNamespace::in_base(&self.base, &self.name).unwrap();
+        std::fs::read_dir("/dev/shm")
+            .map(|d| {
+                d.flatten()
+                    .filter(|e| e.file_name().to_string_lossy().starts_with(&ns.prefix))
+                    .count()
+            })
+            .unwrap_or(0)
+    }
+}
+
+impl Drop for Run {
+    fn drop(&mut self) {
+        if let Some(child) = &mut self.child {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+        for pid in processes_of(&self.name, &[]) {
+            signal(pid, libc::SIGCONT);
+            signal(pid, libc::SIGKILL);
+        }
+        let _ = self.wait_for_no_processes(Duration::from_secs(10));
+        if let Ok(ns) = RunNamespace::in_base(&self.base, &self.name) {
+            ns.remove();
+        }
+        let _ = std::fs::remove_dir_all(&self.base);
+    }
+}
+
+fn ids(value: &serde_json::Value) -> Vec<u64> {
+    value
+        .as_array()
+        .map(|a| a.iter().filter_map(|v| v.as_u64()).collect())
+        .unwrap_or_default()
+}
+
+fn detail(summary: &serde_json::Value, id: usize, key: &str) -> u64 {
+    summary["details"][id - 1][key].as_u64().unwrap()
+}
+
+/// 0 collisions and the robots in `lost` lost, every other robot at its goal.
+fn assert_outcome(run: &Run, summary: &serde_json::Value, lost: &[u64]) {
+    let log = run.log();
+    assert_eq!(summary["collisions"], 0, "collisions; log:\n{log}");
+    let robots = summary["robots"].as_u64().unwrap();
+    assert_eq!(ids(&summary["lost"]), lost, "lost robots; log:\n{log}");
+    assert_eq!(
+        summary["reached"].as_u64().unwrap(),
+        robots - lost.len() as u64,
+        "every robot that is not lost reaches its goal; log:\n{log}"
+    );
+    assert_eq!(ids(&summary["unreachable"]), Vec::<u64>::new());
+}
+
+#[test]
+fn a_robot_killed_while_the_robots_below_it_wait_for_its_path_is_planned_around() {
+    // Robot 5 is alive and heard, but holds off planning (fault injection), so robots 6 to
+    // 32 wait for its path when it is killed; restarts are off.
+    let mut run = Run::new("kill-planning");
+    run.up(
+        CITY,
+        "10",
+        &["--restart", "never"],
+        &[("FLEET_FAULT_DELAY_PLANNING", "5:600")],
+    );
+    let pid = run.robot_pid(5);
+    run.wait_for_line("of robot 5 holding off", |l| {
+        l.contains("planning held off")
+    });
+    // The others below it are waiting now: robots 1-4 have planned, the clock holds.
+    run.wait_for_line("with robots 1-4 planned", |l| {
+        l.contains("fleet up: planned 4/32")
+    });
+    signal(pid, libc::SIGKILL);
+    let code = run.wait();
+    let summary = run.summary();
+    assert_outcome(&run, &summary, &[5]);
+    assert_eq!(code, 1, "a lost robot is a failure");
+    assert_eq!(detail(&summary, 5, "times_lost"), 1);
+    assert_eq!(summary["restarts"], 0);
+    assert!(run.log().contains("robot lost (its process died)"));
+}
+
+#[test]
+fn a_robot_killed_while_moving_is_restarted_and_rejoins() {
+    let mut run = Run::new("kill-moving");
+    run.up(CITY, "10", &[], &[]);
+    run.wait_until_moving();
+    signal(run.robot_pid(7), libc::SIGKILL);
+    let code = run.wait();
+    let summary = run.summary();
+    assert_outcome(&run, &summary, &[]);
+    assert_eq!(code, 0, "log:\n{}", run.log());
+    assert_eq!(summary["restarts"], 1);
+    assert_eq!(detail(&summary, 7, "restarts"), 1);
+    assert_eq!(detail(&summary, 7, "times_lost"), 1);
+    assert_eq!(detail(&summary, 7, "rejoins"), 1);
+    assert!(summary["replans"].as_u64().unwrap() >= 1);
+}
+
+#[test]
+fn two_robots_killed_at_once_are_both_restarted() {
+    let mut run = Run::new("kill-two");
+    run.up(CITY, "10", &[], &[]);
+    run.wait_until_moving();
+    let (a, b) = (run.robot_pid(3), run.robot_pid(12));
+    signal(a, libc::SIGKILL);
+    signal(b, libc::SIGKILL);
+    let code = run.wait();
+    let summary = run.summary();
+    assert_outcome(&run, &summary, &[]);
+    assert_eq!(code, 0, "log:\n{}", run.log());
+    assert_eq!(summary["restarts"], 2);
+    for id in [3, 12] {
+        assert_eq!(detail(&summary, id, "times_lost"), 1);
+        assert_eq!(detail(&summary, id, "rejoins"), 1);
+    }
+}
+
+#[test]
+fn the_same_robot_killed_twice_comes_back_twice() {
+    let mut run = Run::new("kill-twice");
+    run.up(CITY, "10", &[], &[]);
+    run.wait_until_moving();
+    let first = run.robot_pid(9);
+    signal(first, libc::SIGKILL);
+    run.wait_for_line("of robot 9 rejoining", |l| {
+        l.contains("robot rejoined") && l.contains("robot=9")
+    });
+    let second = run.robot_pid(9);
+    assert_ne!(first, second);
+    signal(second, libc::SIGKILL);
+    let code = run.wait();
+    let summary = run.summary();
+    assert_outcome(&run, &summary, &[]);
+    assert_eq!(code, 0, "log:\n{}", run.log());
+    assert_eq!(detail(&summary, 9, "restarts"), 2);
+    assert_eq!(detail(&summary, 9, "times_lost"), 2);
+    assert_eq!(detail(&summary, 9, "rejoins"), 2);
+}
+
+#[test]
+fn a_robot_killed_with_restarts_disabled_stays_frozen_and_the_rest_arrive() {
+    let mut run = Run::new("kill-no-restart");
+    run.up(CITY, "10", &["--restart", "never"], &[]);
+    run.wait_until_moving();
+    signal(run.robot_pid(2), libc::SIGKILL);
+    let code = run.wait();
+    let summary = run.summary();
+    assert_outcome(&run, &summary, &[2]);
+    assert_eq!(code, 1);
+    assert_eq!(summary["restarts"], 0);
+    assert_eq!(detail(&summary, 2, "rejoins"), 0);
+}
+
+#[test]
+fn a_short_pause_costs_time_and_a_long_one_is_handled_like_a_death() {
+    // Short: 0.5 s against a 3 s failure timeout: the others wait, nobody is lost.
+    let mut short = Run::new("pause-short");
+    short.up(CITY, "10", &["--failure-timeout", "3"], &[]);
+    short.wait_until_moving();
+    let pid = short.robot_pid(4);
+    signal(pid, libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(500));
+    signal(pid, libc::SIGCONT);
+    let code = short.wait();
+    let summary = short.summary();
+    assert_outcome(&short, &summary, &[]);
+    assert_eq!(code, 0, "log:\n{}", short.log());
+    assert_eq!(detail(&summary, 4, "times_lost"), 0);
+
+    // Long: paused until the simulator declares it lost; once woken it finds its body lost,
+    // and rejoins from where the body stands.
+    let mut long = Run::new("pause-long");
+    long.up(CITY, "10", &["--failure-timeout", "1"], &[]);
+    long.wait_until_moving();
+    let pid = long.robot_pid(4);
+    signal(pid, libc::SIGSTOP);
+    long.wait_for_line("declaring robot 4 lost", |l| {
+        l.contains("robot lost (silent") && l.contains("robot=4")
+    });
+    signal(pid, libc::SIGCONT);
+    let code = long.wait();
+    let summary = long.summary();
+    assert_outcome(&long, &summary, &[]);
+    assert_eq!(code, 0, "log:\n{}", long.log());
+    assert_eq!(detail(&summary, 4, "times_lost"), 1);
+    assert_eq!(detail(&summary, 4, "rejoins"), 1);
+    assert_eq!(
+        detail(&summary, 4, "restarts"),
+        0,
+        "the same process came back"
+    );
+}
+
+#[test]
+fn a_killed_simulator_stops_every_process_with_an_error() {
+    let mut run = Run::new("kill-sim");
+    run.up(CITY, "10", &[], &[]);
+    run.wait_until_moving();
+    signal(run.sim_pid(), libc::SIGKILL);
+    let code = run.wait();
+    assert_eq!(code, 1);
+    let log = run.log();
+    assert!(log.contains("the simulator failed"), "log:\n{log}");
+    // The robots noticed by themselves (the supervisor waits for them before it kills).
+    let noticed = log
+        .lines()
+        .filter(|l| l.contains("no world sample from the simulator"))
+        .count();
+    assert_eq!(noticed, 32, "every robot says why it stops; log:\n{log}");
+    assert!(run.wait_for_no_processes(Duration::from_secs(10)));
+    assert_eq!(run.shm_files(), 0, "the run's shared memory is removed");
+}
+
+#[test]
+fn robots_and_simulator_finish_the_run_without_the_supervisor() {
+    let mut run = Run::new("kill-supervisor");
+    run.up(CITY, "10", &[], &[]);
+    run.wait_until_moving();
+    let supervisor = run.child.as_ref().unwrap().id();
+    signal(supervisor, libc::SIGKILL);
+    let _ = run.child.as_mut().unwrap().wait();
+    assert!(
+        run.wait_for_no_processes(DEADLINE),
+        "the robots and the simulator end the run by themselves"
+    );
+    let ns = RunNamespace::in_base(&run.base, &run.name).unwrap();
+    let result: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ns.dir.join("sim-result.json")).unwrap())
+            .unwrap();
+    assert_eq!(result["collisions"], 0);
+    assert_eq!(result["completed"], true);
+    let arrived = result["phases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|p| *p == "arrived")
+        .count();
+    assert_eq!(arrived, 32);
+}
+
+#[test]
+fn a_rogue_publisher_is_rejected_by_every_receiver() {
+    let mut run = Run::new("rogue");
+    let config = repo("configs/maze1.toml");
+    run.up("configs/maze1.toml", "4", &[], &[]);
+    // Every robot is known to the simulator by then (and drives its own body).
+    run.wait_for_line("with every robot planned", |l| {
+        l.contains("fleet up: planned 3/3")
+    });
+    let rogue = Command::new(FLEET_ROGUE)
+        .args(["--run", &run.name, "--config"])
+        .arg(&config)
+        .args(["--seconds", "3"])
+        .env("FLEET_RUN_DIR", &run.base)
+        .output()
+        .unwrap();
+    assert!(
+        rogue.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rogue.stderr)
+    );
+    let code = run.wait();
+    let summary = run.summary();
+    assert_outcome(&run, &summary, &[]);
+    assert_eq!(code, 0, "log:\n{}", run.log());
+    let log = run.log();
+    for expected in [
+        "dropped an invalid message",
+        "is not one of the run's robots",
+        "off the map or on a wall",
+        "jumps between steps",
+        "cells but",
+        "unknown phase",
+        "dropped a world sample from a second world publisher",
+    ] {
+        assert!(log.contains(expected), "no `{expected}` in the log:\n{log}");
+    }
+    assert_eq!(
+        detail(&summary, 1, "times_lost"),
+        0,
+        "nobody was fooled into a replan"
+    );
+}
+
+#[test]
+fn two_runs_of_one_config_at_once_do_not_see_each_other() {
+    let mut a = Run::new("twins-a");
+    let mut b = Run::new("twins-b");
+    a.up("configs/maze1.toml", "10", &[], &[]);
+    b.up("configs/maze1.toml", "10", &[], &[]);
+    for run in [&mut a, &mut b] {
+        let code = run.wait();
+        let summary = run.summary();
+        assert_outcome(run, &summary, &[]);
+        assert_eq!(code, 0, "log:\n{}", run.log());
+        let log = run.log();
+        assert!(!log.contains("dropped"), "no foreign message; log:\n{log}");
+        assert!(
+            !log.contains("a new process announced itself"),
+            "log:\n{log}"
+        );
+    }
+}
