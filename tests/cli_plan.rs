@@ -352,6 +352,37 @@ fn bad_inputs_get_one_clear_line_and_exit_2() {
     assert!(count >= 50, "the corpus has only {count} cases");
 }
 
+/// `fleet plan` under an address-space limit of 128 MiB (`ulimit -v`, in KiB).
+fn plan_in_128_mib(args: &[&str]) -> Output {
+    run(Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 131072 && exec \"$0\" plan \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_fleet"))
+        .args(args)
+        .current_dir(repo("tests/bad-inputs")))
+}
+
+/// A map header may claim 16384x16384 cells (256 MiB of flags) in a 40-byte file: the parser
+/// must find the rows missing without reserving them first. 128 MiB is plenty for planning
+/// the small map, and too little for that reservation.
+#[test]
+fn a_huge_map_header_reserves_nothing_before_its_rows() {
+    let out = plan_in_128_mib(&["--map", "good.map", "--scen", "good.scen"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let out = plan_in_128_mib(&[
+        "--map",
+        "map-header-huge-no-rows.map",
+        "--scen",
+        "good.scen",
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert_eq!(
+        text(&out.stderr).trim(),
+        "fleet: map-header-huge-no-rows.map: the header says height 16384 but the map has only \
+         0 rows"
+    );
+}
+
 #[test]
 fn without_agents_every_scen_line_is_planned() {
     let corpus = repo("tests/bad-inputs");

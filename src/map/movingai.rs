@@ -69,7 +69,10 @@ pub fn parse_map(text: &str, origin: &str) -> Result<Grid, MapError> {
             found: map_word,
         });
     }
-    let mut free = Vec::with_capacity((width as usize) * (height as usize));
+    // Every cell is at least one byte of text, so a header that claims more cells than the
+    // file has bytes must not reserve them: it fails below as soon as the rows run out.
+    let cells = (width as usize) * (height as usize);
+    let mut free = Vec::with_capacity(cells.min(text.len()));
     let mut rows = 0u32;
     for (line, row) in lines {
         if rows == height {
@@ -184,7 +187,9 @@ pub fn parse_scen(
             })
         }
     }
-    let mut tasks = Vec::with_capacity(agents.unwrap_or(0));
+    // `agents` is whatever the user typed; a file cannot hold more agents than it has lines,
+    // so reserve no more than that (a huge count must end in NotEnoughAgents, not an abort).
+    let mut tasks = Vec::with_capacity(agents.unwrap_or(0).min(text.lines().count()));
     for (line, content) in lines {
         if Some(tasks.len()) == agents {
             break;
@@ -359,6 +364,38 @@ mod tests {
             .to_string();
         assert!(err.contains("s.scen:2:"), "{err}");
         assert!(err.contains("4x2"), "{err}");
+    }
+
+    #[test]
+    fn huge_header_without_rows_is_too_few_rows() {
+        let text = "type octile\nheight 16384\nwidth 16384\nmap\n....\n";
+        let err = parse_map(text, "big.map").unwrap_err().to_string();
+        assert_eq!(
+            err,
+            "big.map:5: the row has 4 cells, the header says width 16384"
+        );
+        let text = "type octile\nheight 16384\nwidth 16384\nmap\n";
+        let err = parse_map(text, "big.map").unwrap_err().to_string();
+        assert_eq!(
+            err,
+            "big.map: the header says height 16384 but the map has only 0 rows"
+        );
+    }
+
+    #[test]
+    fn an_agent_count_no_file_could_hold_is_an_error() {
+        let grid = parse_map(SMALL, "small.map").unwrap();
+        let scen = "version 1\n0\tsmall.map\t3\t2\t0\t0\t2\t0\t2\n";
+        let err = parse_scen(scen, "s.scen", &grid, Some(usize::MAX))
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            err,
+            format!(
+                "s.scen: {} agents asked for, but the file holds only 1",
+                usize::MAX
+            )
+        );
     }
 
     #[test]
