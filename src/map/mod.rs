@@ -19,7 +19,7 @@ pub(crate) use movingai::test_grid;
 pub use movingai::{parse_map, parse_scen, read_map, read_scen};
 pub use scenario::{
     parse_scenario, read_scenario, BodyParams, ControllerGains, MapSource, RobotSpec, Scenario,
-    ScriptedObstacle, Waypoint, DEFAULT_SCENARIO_NAME, DEFAULT_SCENARIO_TOML,
+    ScriptedObstacle, Waypoint, DEFAULT_SCENARIO_NAME, DEFAULT_SCENARIO_TOML, MAX_OBSTACLE_STEPS,
 };
 
 /// One robot's job: go from `start` to `goal` and stay there.

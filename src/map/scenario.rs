@@ -426,9 +426,12 @@ pub fn parse_scenario(text: &str, origin: &str, dir: &Path) -> Result<Scenario, 
         None => ControllerGains::default(),
     };
 
-    let mut obstacles = Vec::new();
+    let mut obstacles: Vec<ScriptedObstacle> = Vec::new();
+    let mut scripted_steps = 0;
     for o in &raw.obstacles {
-        obstacles.push(check_obstacle(&grid, o, &error)?);
+        let obstacle = check_obstacle(&grid, o, scripted_steps, &error)?;
+        scripted_steps += timeline_len(&obstacle);
+        obstacles.push(obstacle);
     }
 
     Ok(Scenario {
@@ -450,9 +453,26 @@ pub fn parse_scenario(text: &str, origin: &str, dir: &Path) -> Result<Scenario, 
     })
 }
 
+/// How many steps the obstacles' timelines may add up to. [`ScriptedObstacle::cells_per_step`]
+/// holds one cell per step up to the last waypoint, and the planner and every robot process
+/// build that for each obstacle, so without a bound a ten-byte waypoint like `[1, 1,
+/// 4000000000]` would ask for tens of gigabytes.
+pub const MAX_OBSTACLE_STEPS: u64 = 1 << 20;
+
+/// The length of an obstacle's [`ScriptedObstacle::cells_per_step`].
+fn timeline_len(obstacle: &ScriptedObstacle) -> u64 {
+    obstacle
+        .waypoints
+        .last()
+        .map_or(0, |w| u64::from(w.step) + 1)
+}
+
+/// Checks one `[[obstacles]]` entry; `steps_before` is the timeline length of the obstacles
+/// before it, which counts against [`MAX_OBSTACLE_STEPS`].
 fn check_obstacle(
     grid: &Grid,
     raw: &RawObstacle,
+    steps_before: u64,
     error: &dyn Fn(usize, String) -> MapError,
 ) -> Result<ScriptedObstacle, MapError> {
     let at = raw.waypoints.span().start;
@@ -486,6 +506,16 @@ fn check_obstacle(
                     ),
                 ));
             }
+        }
+        if steps_before + u64::from(w.step) + 1 > MAX_OBSTACLE_STEPS {
+            return Err(error(
+                at,
+                format!(
+                    "obstacle waypoint {} at step {} is too late: the obstacles' timelines \
+                     may add up to {MAX_OBSTACLE_STEPS} steps at most",
+                    w.cell, w.step
+                ),
+            ));
         }
         waypoints.push(w);
     }
@@ -612,6 +642,36 @@ goal = [3, 1]
             .unwrap_err()
             .to_string();
         assert!(err.starts_with("c.toml:2: "), "{err}");
+    }
+
+    #[test]
+    fn obstacle_timelines_are_bounded_in_total() {
+        let half = MAX_OBSTACLE_STEPS / 2;
+        let with = |steps: &[u64]| {
+            let mut text = CORRIDOR.to_string();
+            for step in steps {
+                text.push_str(&format!("[[obstacles]]\nwaypoints = [[2, 1, {step}]]\n"));
+            }
+            parse_scenario(&text, "c.toml", Path::new("."))
+        };
+        // Two timelines of half the budget each fill it exactly.
+        let s = with(&[half - 1, half - 1]).unwrap();
+        let total: usize = s.obstacle_paths().iter().map(Vec::len).sum();
+        assert_eq!(total as u64, MAX_OBSTACLE_STEPS);
+        // One more step of any obstacle is over, and names the obstacle's line.
+        let err = with(&[half - 1, half - 1, 0]).unwrap_err().to_string();
+        assert_eq!(
+            err,
+            format!(
+                "c.toml:17: obstacle waypoint (2, 1) at step 0 is too late: the obstacles' \
+                 timelines may add up to {MAX_OBSTACLE_STEPS} steps at most"
+            )
+        );
+        let err = with(&[4_000_000_000]).unwrap_err().to_string();
+        assert!(
+            err.starts_with("c.toml:13: obstacle waypoint (2, 1) at step 4000000000 is too late"),
+            "{err}"
+        );
     }
 
     #[test]
