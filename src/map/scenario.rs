@@ -251,7 +251,13 @@ pub fn read_scenario(path: &Path) -> Result<Scenario, MapError> {
 
 /// Parses scenario text; `origin` names it in errors and `dir` resolves a relative map file.
 pub fn parse_scenario(text: &str, origin: &str, dir: &Path) -> Result<Scenario, MapError> {
-    let line_of = |offset: usize| text[..offset.min(text.len())].matches('\n').count() + 1;
+    // Where each line starts, so that naming the line of an offset is a binary search: errors
+    // and checks ask for two lines per robot, and counting newlines from the top each time
+    // made a file of 20000 robots take seconds to check.
+    let line_starts: Vec<usize> = std::iter::once(0)
+        .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+        .collect();
+    let line_of = |offset: usize| line_starts.partition_point(|&start| start <= offset);
     let error = |offset: usize, message: String| MapError::Scenario {
         path: origin.to_string(),
         line: line_of(offset),
