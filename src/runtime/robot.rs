@@ -215,17 +215,27 @@ fn drive(
                     }
                 })?;
                 status_in.drain(|s| {
-                    let r = (s.robot as usize).wrapping_sub(1);
-                    let newest = (r < n).then(|| agent.newest_status_stamp_of(r)).flatten();
-                    if r < n && (!from_owner(&world, r, s.incarnation) || s.generation > generation)
-                    {
+                    // First the message itself, then who sent it, then whether it is news.
+                    let status = match validate_status(&s, grid, n, None) {
+                        Ok(status) => status,
+                        Err(e) => return log_rejected("status", &e),
+                    };
+                    let r = status.robot;
+                    if !from_owner(&world, r, status.incarnation) || s.generation > generation {
                         // A restarted process announcing itself, a stale one, or one claiming a
                         // generation the simulator has not begun: not the driver.
                         return;
                     }
-                    match validate_status(&s, grid, n, newest) {
-                        Ok(s) => agent.on_status(s),
-                        Err(e) => log_rejected("status", &e),
+                    match agent.newest_status_stamp_of(r).filter(|&c| status.stamp < c) {
+                        Some(current) => log_rejected(
+                            "status",
+                            &crate::protocol::Rejected::EpochFromThePast {
+                                robot: r,
+                                stamp: status.stamp,
+                                current,
+                            },
+                        ),
+                        None => agent.on_status(status),
                     }
                 })?;
             }

@@ -39,7 +39,7 @@ const SUSPECT_AFTER: Duration = Duration::from_millis(200);
 const NODE_CHECK_EVERY: Duration = Duration::from_millis(50);
 /// A robot that never announces itself is declared lost this long after the simulator
 /// started (or twice the failure timeout, if longer); should it start later, it rejoins.
-const STARTUP_GRACE_MIN: Duration = Duration::from_secs(5);
+const STARTUP_GRACE_MIN: Duration = Duration::from_secs(20);
 /// The default failure timeout: a robot silent for this long is lost even if its process
 /// lives (it is paused or hung).
 pub const DEFAULT_FAILURE_TIMEOUT: Duration = Duration::from_secs(2);
@@ -304,6 +304,9 @@ fn simulate(
                         },
                     );
                 };
+                if let Err(e) = validate_status(&s, &scenario.grid, n, None) {
+                    return log_rejected("status", &e);
+                }
                 publish_now |= t.claim(s.incarnation);
                 if !t.is_owner(s.incarnation) {
                     // A restarted process announcing itself, or a second one for the robot.
