@@ -42,6 +42,8 @@ def stamp(line):
 lost = halting = None
 count = 0
 for line in open(log):
+    if not line[:4].isdigit():
+        continue
     if "robot lost" in line and lost is None:
         lost = stamp(line)
     if "halting to replan" in line and "generation=1 " in line:

@@ -278,8 +278,13 @@ fn a_robot_killed_while_the_robots_below_it_wait_for_its_path_is_planned_around(
         l.contains("planning held off")
     });
     // The others below it are waiting now: robots 1-4 have planned, the clock holds.
-    run.wait_for_line("with robots 1-4 planned", |l| l.contains("fleet up: planned 4/32"));
-    assert!(!run.log().contains("robot lost"), "nobody is lost before the kill");
+    run.wait_for_line("with robots 1-4 planned", |l| {
+        l.contains("fleet up: planned 4/32")
+    });
+    assert!(
+        !run.log().contains("robot lost"),
+        "nobody is lost before the kill"
+    );
     signal(pid, libc::SIGKILL);
     let code = run.wait();
     let summary = run.summary();

@@ -324,7 +324,10 @@ impl Agent {
         let joins_my_plan = path.rejoin
             && path.robot != self.me
             && Some(path.stamp) == self.final_stamp
-            && self.final_cells.get(path.robot).is_some_and(Vec::is_empty);
+            && self
+                .final_cells
+                .get(path.robot)
+                .is_some_and(|c| c.len() <= 1);
         if joins_my_plan {
             self.add_to_plan(path.robot, &path.cells);
         }
@@ -524,6 +527,11 @@ impl Agent {
                 if self.phase != Phase::Halting && planning {
                     actions.publish = self.plan_if_ready(now_s);
                     self.settle_epoch();
+                } else if self.phase == Phase::NoPath && self.gen.number > 0 {
+                    // After a loss, what blocked its goal may be a frozen body that comes
+                    // back and moves away: look for a way around the committed paths again
+                    // now and then, as a rejoining robot does.
+                    actions.publish = self.try_rejoin(now_s);
                 }
             }
         }
@@ -919,9 +927,9 @@ impl Agent {
         let route = match outcome.path {
             Some(route) if join as usize + route.len() <= limit => route,
             _ => {
-                tracing::info!(
+                tracing::debug!(
                     robot = self.me + 1,
-                    "no way back into the plan yet; trying again shortly"
+                    "no way into the committed plan yet; trying again shortly"
                 );
                 self.next_rejoin_s = now_s + REJOIN_RETRY_STEPS * s.step_s;
                 return None;
@@ -1107,6 +1115,29 @@ mod tests {
             &mut Workspace::new(),
         )
         .paths
+    }
+
+    #[test]
+    fn a_frozen_body_blocks_the_cells_it_overlaps() {
+        let grid = crate::map::test_grid(&["....", "....", "...."]);
+        let centre = Pose::new(1.5, 1.5, 0.0);
+        assert_eq!(
+            body_cells(&grid, centre, 0.3, 1.0),
+            vec![grid.index(Cell::new(1, 1))]
+        );
+        // Halfway between (1, 1) and (2, 1): both cells, nothing above or below.
+        let between = Pose::new(2.0, 1.5, 0.0);
+        let mut cells = body_cells(&grid, between, 0.3, 1.0);
+        cells.sort_unstable();
+        assert_eq!(
+            cells,
+            vec![grid.index(Cell::new(1, 1)), grid.index(Cell::new(2, 1))]
+        );
+        assert_eq!(
+            cell_under(&grid, between, 1.0),
+            Some(grid.index(Cell::new(2, 1)))
+        );
+        assert_eq!(cell_under(&grid, Pose::new(-0.5, 0.5, 0.0), 1.0), None);
     }
 
     #[test]

@@ -226,7 +226,10 @@ fn drive(
                         // generation the simulator has not begun: not the driver.
                         return;
                     }
-                    match agent.newest_status_stamp_of(r).filter(|&c| status.stamp < c) {
+                    match agent
+                        .newest_status_stamp_of(r)
+                        .filter(|&c| status.stamp < c)
+                    {
                         Some(current) => log_rejected(
                             "status",
                             &crate::protocol::Rejected::EpochFromThePast {
