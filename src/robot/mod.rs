@@ -1287,6 +1287,142 @@ goal = [7, 1]
         (world.collisions(), world.time_s())
     }
 
+    /// A whole run in one process, with the simulator's side of a loss played by the test:
+    /// robot `victim` stops at `lost_at_s` (its process dies), its body freezes and a new
+    /// generation begins; at `back_at_s` a new agent (another incarnation) starts for it and
+    /// rejoins. Returns (collisions, phases at the end, rejoined).
+    fn drive_with_loss(
+        scenario: &Scenario,
+        victim: usize,
+        lost_at_s: f64,
+        back_at_s: f64,
+    ) -> (usize, Vec<Phase>, bool) {
+        use crate::sim::{SimSettings, World};
+        let n = scenario.robots.len();
+        let settings = PlanSettings::default();
+        let mut agents: Vec<Agent> = (1..=n)
+            .map(|id| Agent::new(scenario, id, settings, id as u32).unwrap())
+            .collect();
+        let mut owner: Vec<u32> = (1..=n as u32).collect();
+        let mut lost = vec![false; n];
+        let mut alive = vec![true; n];
+        let (mut generation, mut generation_start_s) = (0, 0.0);
+        let mut rejoined = false;
+        let mut history: Vec<ReceivedPath> = Vec::new();
+        let mut world = World::new(scenario, SimSettings::default()).unwrap();
+        let dt = 1.0 / scenario.controller.control_hz;
+        let mut heartbeat = 0;
+        let mut running = false;
+        while world.time_s() < 300.0 {
+            let now = world.time_s();
+            if running && now >= lost_at_s && alive[victim] && !lost[victim] && !rejoined {
+                alive[victim] = false;
+                lost[victim] = true;
+                owner[victim] = 0;
+                world.freeze(victim);
+                generation += 1;
+                generation_start_s = now;
+            }
+            if now >= back_at_s && !alive[victim] {
+                // A new process: it gets the paths from the bus's history.
+                let mut fresh = Agent::new(scenario, victim + 1, settings, 99).unwrap();
+                history.iter().for_each(|p| fresh.on_path(p.clone()));
+                agents[victim] = fresh;
+                alive[victim] = true;
+            }
+            let bodies: Vec<BodyState> = (0..n)
+                .map(|i| BodyState {
+                    pose: world.poses()[i],
+                    lost: lost[i],
+                    owner: owner[i],
+                })
+                .collect();
+            let info = WorldInfo {
+                now_s: now,
+                generation,
+                generation_start_s,
+                bodies: &bodies,
+            };
+            let mut sent = Vec::new();
+            let mut statuses = Vec::new();
+            for (i, a) in agents.iter_mut().enumerate().filter(|(i, _)| alive[*i]) {
+                a.on_world(&info);
+                let actions = a.step(now, running.then(|| world.poses()[i]));
+                if let Some(w) = actions.wheels {
+                    let _ = world.set_wheels(i, w, now);
+                }
+                if let Some(p) = actions.publish {
+                    sent.push(ReceivedPath {
+                        robot: i,
+                        stamp: p.stamp,
+                        t0_s: p.t0_s,
+                        cells: p.cells,
+                        no_path: p.no_path,
+                        rejoin: p.rejoin,
+                        incarnation: a.incarnation,
+                    });
+                }
+                heartbeat += 1;
+                statuses.push(a.status(heartbeat, now));
+            }
+            for p in sent {
+                if p.rejoin && lost[p.robot] && p.stamp.generation == generation {
+                    lost[p.robot] = false;
+                    owner[p.robot] = p.incarnation;
+                    world.release(p.robot);
+                    rejoined = true;
+                }
+                for (i, a) in agents.iter_mut().enumerate() {
+                    if alive[i] {
+                        a.on_path(p.clone());
+                    }
+                }
+                history.push(p);
+            }
+            for st in statuses {
+                // Only the driver's statuses count, as in the runtime.
+                if st.incarnation == owner[st.robot] {
+                    agents.iter_mut().for_each(|a| a.on_status(st));
+                }
+            }
+            let phases: Vec<Phase> = agents.iter().map(Agent::phase).collect();
+            if !running
+                && phases
+                    .iter()
+                    .enumerate()
+                    .all(|(i, p)| lost[i] || p.has_final_plan())
+            {
+                running = true;
+            }
+            if running && (0..n).all(|i| !lost[i] && phases[i].is_final()) {
+                return (world.collisions(), phases, rejoined);
+            }
+            if running {
+                world.step(dt);
+            } else {
+                // Planning costs no sim time; only a loss during planning would need it.
+                world.step(0.0);
+            }
+        }
+        let phases = agents.iter().map(Agent::phase).collect();
+        (world.collisions(), phases, rejoined)
+    }
+
+    #[test]
+    fn a_lost_robot_is_planned_around_and_its_restart_rejoins_without_contact() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/warehouse-64.toml");
+        let s = crate::map::read_scenario(std::path::Path::new(path)).unwrap();
+        for (victim, lost_at, back_at) in [(0, 4.0, 9.0), (20, 7.3, 8.0), (40, 2.0, 20.0)] {
+            let (collisions, phases, rejoined) = drive_with_loss(&s, victim, lost_at, back_at);
+            assert_eq!(collisions, 0, "robot {victim} lost at {lost_at} s");
+            assert!(rejoined, "robot {victim} came back");
+            assert!(
+                phases.iter().all(|p| *p == Phase::Arrived),
+                "robot {victim} lost at {lost_at} s: {phases:?}"
+            );
+        }
+    }
+
     #[test]
     fn maze1_robots_drive_to_their_goals_without_contact() {
         let (collisions, t) = drive(&Scenario::default_scenario(), &|_, _| false);
