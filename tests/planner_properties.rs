@@ -105,7 +105,7 @@ proptest! {
             if let Some(p) = &sipp.path {
                 let d = DistanceTable::new(&grid, grid.index(tasks[robot].goal))
                     .get(grid.index(tasks[robot].start));
-                prop_assert!(d != UNREACHABLE && p.len() - 1 >= d as usize);
+                prop_assert!(d != UNREACHABLE && p.len() > d as usize);
             }
             above.push((robot, sipp.path));
         }

@@ -729,6 +729,28 @@ where
     }
 }
 
+/// [`run_loop`] with a step that can fail: the loop stops at the step's first error and
+/// returns it, so every process loop handles its errors in one place.
+pub fn run_until_error<S: iceoryx2::service::Service, E: From<BusError>>(
+    listeners: &[&Listener<S>],
+    interval: Option<Duration>,
+    idle: Duration,
+    mut step: impl FnMut(Wake) -> Result<Flow, E>,
+) -> Result<LoopEnd, E>
+where
+    Listener<S>: SynchronousMultiplexing,
+{
+    let mut failure = None;
+    let end = run_loop(listeners, interval, idle, |wake| match step(wake) {
+        Ok(flow) => flow,
+        Err(e) => {
+            failure = Some(e);
+            Flow::Stop
+        }
+    })?;
+    failure.map_or(Ok(end), Err)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -823,26 +845,4 @@ mod tests {
         .unwrap();
         assert_eq!(calls, 3);
     }
-}
-
-/// [`run_loop`] with a step that can fail: the loop stops at the step's first error and
-/// returns it, so every process loop handles its errors in one place.
-pub fn run_until_error<S: iceoryx2::service::Service, E: From<BusError>>(
-    listeners: &[&Listener<S>],
-    interval: Option<Duration>,
-    idle: Duration,
-    mut step: impl FnMut(Wake) -> Result<Flow, E>,
-) -> Result<LoopEnd, E>
-where
-    Listener<S>: SynchronousMultiplexing,
-{
-    let mut failure = None;
-    let end = run_loop(listeners, interval, idle, |wake| match step(wake) {
-        Ok(flow) => flow,
-        Err(e) => {
-            failure = Some(e);
-            Flow::Stop
-        }
-    })?;
-    failure.map_or(Ok(end), Err)
 }

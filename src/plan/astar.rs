@@ -51,7 +51,8 @@ pub fn space_time_astar(problem: &SearchProblem) -> SearchOutcome {
     let mut seen: FxHashMap<u64, u32> = FxHashMap::default();
     seen.insert(key(start, 0), 0);
     // (f, deeper first, first pushed, node): g is the step itself, since every action costs 1.
-    let mut open: BinaryHeap<Reverse<(u32, Reverse<u32>, u32, u32)>> = BinaryHeap::new();
+    type Entry = Reverse<(u32, Reverse<u32>, u32, u32)>;
+    let mut open: BinaryHeap<Entry> = BinaryHeap::new();
     open.push(Reverse((distance.get(start), Reverse(0), 0, 0)));
     let mut pushed = 1u32;
     while let Some(Reverse((_, Reverse(t), _, index))) = open.pop() {
