@@ -90,7 +90,7 @@ fn attack(args: &Args) -> Result<usize, String> {
         flags,
         generation,
         incarnation: me,
-        _reserved: 0,
+        rejoin_base: 0,
     };
     let path_attacks: Vec<(PathHeader, Vec<WireCell>)> = vec![
         (header(0, 1, 0, 0, 0), vec![wire(start)]),

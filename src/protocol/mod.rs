@@ -206,7 +206,9 @@ pub struct PathHeader {
     pub generation: u32,
     /// The publishing process's incarnation (see [`StatusMessage::incarnation`]).
     pub incarnation: u32,
-    pub _reserved: u32,
+    /// For a [`PATH_REJOIN`] path: the world's [`WorldHeader::rejoins`] it was planned with.
+    /// The simulator accepts one rejoin at a time, planned around every one before it.
+    pub rejoin_base: u32,
 }
 
 /// `WorldHeader::flags`: the clock is running (it holds at 0 until every robot is ready).
@@ -232,6 +234,9 @@ pub struct WorldHeader {
     /// The fault generation: one more every time a robot is declared lost. The bodies with
     /// [`BODY_LOST`] in the first sample of a generation are the ones it plans around.
     pub generation: u32,
+    /// Rejoin paths the simulator accepted in this generation so far.
+    pub rejoins: u32,
+    pub _reserved: u32,
 }
 
 /// `BodyPose::flags`: the watchdog stopped this body because its commands stopped arriving.
@@ -255,6 +260,10 @@ pub struct BodyPose {
     /// The incarnation of the process whose wheel commands drive this body (0: none yet,
     /// or lost).
     pub owner: u32,
+    /// The [`WorldHeader::rejoins`] count at which this body's rejoin path was accepted in
+    /// this generation (0: none): what tells every robot that the path now binds.
+    pub plan_seq: u32,
+    pub _reserved: u32,
 }
 
 /// A robot's wheel speeds for its own body.
@@ -384,6 +393,7 @@ pub struct ReceivedPath {
     /// A lost robot's way back (see [`PATH_REJOIN`]).
     pub rejoin: bool,
     pub incarnation: u32,
+    pub rejoin_base: u32,
 }
 
 /// A status as received and validated.
@@ -442,8 +452,8 @@ mod tests {
     #[test]
     fn payloads_have_no_implicit_padding() {
         assert_eq!(std::mem::size_of::<PathHeader>(), 40);
-        assert_eq!(std::mem::size_of::<WorldHeader>(), 48);
-        assert_eq!(std::mem::size_of::<BodyPose>(), 32);
+        assert_eq!(std::mem::size_of::<WorldHeader>(), 56);
+        assert_eq!(std::mem::size_of::<BodyPose>(), 40);
         assert_eq!(std::mem::size_of::<WheelCommand>(), 32);
         assert_eq!(std::mem::size_of::<StatusMessage>(), 48);
         assert_eq!(std::mem::size_of::<WireCell>(), 4);

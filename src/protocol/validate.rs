@@ -158,6 +158,7 @@ pub fn validate_path(
         no_path,
         rejoin,
         incarnation: header.incarnation,
+        rejoin_base: header.rejoin_base,
     })
 }
 

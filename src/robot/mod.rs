@@ -72,6 +72,8 @@ pub struct OutgoingPath {
     pub cells: Vec<CellIndex>,
     pub no_path: bool,
     pub rejoin: bool,
+    /// For a rejoin: the world's rejoin count it was planned with.
+    pub rejoin_base: u32,
 }
 
 /// What one step of the agent asks its caller to do.
@@ -92,6 +94,9 @@ pub struct BodyState {
     pub lost: bool,
     /// The incarnation whose commands drive it (0: none).
     pub owner: u32,
+    /// The rejoin count at which its rejoin path was accepted (0: none), see
+    /// [`crate::protocol::BodyPose::plan_seq`].
+    pub plan_seq: u32,
 }
 
 /// What the agent takes from a world sample.
@@ -100,6 +105,8 @@ pub struct WorldInfo<'a> {
     pub now_s: f64,
     pub generation: u32,
     pub generation_start_s: f64,
+    /// Rejoin paths accepted in this generation so far.
+    pub rejoins: u32,
     /// One per robot, index = id − 1.
     pub bodies: &'a [BodyState],
 }
@@ -212,7 +219,14 @@ pub struct Agent {
     occupant: HashMap<(CellIndex, u32), usize>,
     /// The newest world sample's bodies.
     bodies: Vec<BodyState>,
+    /// The newest world's rejoin count.
+    world_rejoins: u32,
     next_rejoin_s: f64,
+    /// Others' rejoin paths, until the simulator accepts them.
+    pending_rejoins: Vec<ReceivedPath>,
+    /// This robot's own rejoin, published and awaiting the simulator's word: the path, the
+    /// plan it joins, its t0 and the rejoin count it was planned with.
+    my_rejoin: Option<(Vec<CellIndex>, Vec<Vec<CellIndex>>, f64, u32)>,
 }
 
 impl Agent {
@@ -268,7 +282,10 @@ impl Agent {
             final_cells: Vec::new(),
             occupant: HashMap::new(),
             bodies: Vec::new(),
+            world_rejoins: 0,
             next_rejoin_s: f64::NEG_INFINITY,
+            pending_rejoins: Vec::new(),
+            my_rejoin: None,
         })
     }
 
@@ -321,15 +338,9 @@ impl Agent {
         if path.robot >= self.paths.len() {
             return;
         }
-        let joins_my_plan = path.rejoin
-            && path.robot != self.me
-            && Some(path.stamp) == self.final_stamp
-            && self
-                .final_cells
-                .get(path.robot)
-                .is_some_and(|c| c.len() <= 1);
-        if joins_my_plan {
-            self.add_to_plan(path.robot, &path.cells);
+        if path.rejoin && path.robot != self.me {
+            // It binds once the simulator has accepted it (see `on_world`).
+            self.pending_rejoins.push(path.clone());
         }
         self.paths[path.robot].insert(path.stamp, path);
     }
@@ -348,6 +359,22 @@ impl Agent {
         };
         self.bodies.clear();
         self.bodies.extend_from_slice(world.bodies);
+        self.world_rejoins = world.rejoins;
+        if let Some((_, _, _, base)) = self.my_rejoin {
+            let fresh = world.generation == self.gen.number;
+            if fresh && body.plan_seq == base + 1 {
+                // Accepted: the path binds, for this robot as for every other.
+                if let Some((cells, plan, t0_s, _)) = self.my_rejoin.take() {
+                    let stamp = self.published.unwrap_or_default();
+                    self.begin_execution(stamp, t0_s, plan, Some(cells));
+                }
+            } else if !fresh || world.rejoins > base {
+                // Another rejoin came first (or a new generation): plan again around it.
+                self.my_rejoin = None;
+                self.published = None;
+                self.next_rejoin_s = f64::NEG_INFINITY;
+            }
+        }
         let mine = body.owner == 0 || body.owner == self.incarnation;
         match self.role {
             Role::Replaced { .. } => {}
@@ -392,6 +419,30 @@ impl Agent {
                 }
             }
         }
+        self.apply_accepted_rejoins();
+    }
+
+    /// Others' rejoin paths that the simulator has accepted join the plan being executed.
+    fn apply_accepted_rejoins(&mut self) {
+        let mut pending = std::mem::take(&mut self.pending_rejoins);
+        pending.retain(|p| p.stamp.generation >= self.gen.number);
+        let mut waiting = Vec::new();
+        for p in pending {
+            let accepted = self
+                .bodies
+                .get(p.robot)
+                .is_some_and(|b| b.plan_seq == p.rejoin_base + 1 && !b.lost);
+            if !accepted {
+                waiting.push(p);
+                continue;
+            }
+            let joins = Some(p.stamp) == self.final_stamp
+                && self.final_cells.get(p.robot).is_some_and(|c| c.len() <= 1);
+            if joins {
+                self.add_to_plan(p.robot, &p.cells);
+            }
+        }
+        self.pending_rejoins = waiting;
     }
 
     /// The process that drives this robot's body when it is not this one (while joining).
@@ -426,6 +477,7 @@ impl Agent {
         self.execution = None;
         self.final_stamp = None;
         self.published = None;
+        self.my_rejoin = None;
         self.final_cells.clear();
         self.occupant.clear();
         self.gen.number = world.generation;
@@ -487,6 +539,7 @@ impl Agent {
         };
         self.start_cell = hold;
         self.published = None;
+        self.my_rejoin = None;
         self.set_phase(Phase::Halting);
     }
 
@@ -513,7 +566,7 @@ impl Agent {
                 return actions;
             }
             Role::Lost => {
-                if self.execution.is_none() {
+                if self.execution.is_none() && self.my_rejoin.is_none() {
                     actions.publish = self.try_rejoin(now_s);
                 }
             }
@@ -527,7 +580,10 @@ impl Agent {
                 if self.phase != Phase::Halting && planning {
                     actions.publish = self.plan_if_ready(now_s);
                     self.settle_epoch();
-                } else if self.phase == Phase::NoPath && self.gen.number > 0 {
+                } else if self.phase == Phase::NoPath
+                    && self.gen.number > 0
+                    && self.my_rejoin.is_none()
+                {
                     // After a loss, what blocked its goal may be a frozen body that comes
                     // back and moves away: look for a way around the committed paths again
                     // now and then, as a rejoining robot does.
@@ -664,6 +720,7 @@ impl Agent {
                 cells: previous.cells.clone(),
                 no_path: previous.no_path,
                 rejoin: false,
+                rejoin_base: 0,
             }
         } else if round.stuck[self.me] {
             OutgoingPath {
@@ -672,6 +729,7 @@ impl Agent {
                 cells: vec![start],
                 no_path: true,
                 rejoin: false,
+                rejoin_base: 0,
             }
         } else {
             let above = &round.order[..my_rank];
@@ -710,6 +768,7 @@ impl Agent {
                     cells,
                     no_path: false,
                     rejoin: false,
+                    rejoin_base: 0,
                 },
                 None => OutgoingPath {
                     stamp,
@@ -717,6 +776,7 @@ impl Agent {
                     cells: vec![start],
                     no_path: true,
                     rejoin: false,
+                    rejoin_base: 0,
                 },
             }
         };
@@ -731,6 +791,7 @@ impl Agent {
             no_path: outgoing.no_path,
             rejoin: false,
             incarnation: self.incarnation,
+            rejoin_base: 0,
         });
         Some(outgoing)
     }
@@ -956,7 +1017,7 @@ impl Agent {
                 _ => o.last().map(|&c| vec![c]).unwrap_or_default(),
             })
             .collect();
-        self.begin_execution(stamp, t0_s, plan, Some(cells.clone()));
+        self.my_rejoin = Some((cells.clone(), plan, t0_s, self.world_rejoins));
         tracing::info!(
             robot = self.me + 1,
             generation,
@@ -970,6 +1031,7 @@ impl Agent {
             cells,
             no_path: false,
             rejoin: true,
+            rejoin_base: self.world_rejoins,
         })
     }
 
@@ -1031,12 +1093,14 @@ mod tests {
                 pose: Pose::at_cell(r.start, scenario.cell_m),
                 lost: false,
                 owner: 0,
+                plan_seq: 0,
             })
             .collect();
         let world = WorldInfo {
             now_s: 0.0,
             generation: 0,
             generation_start_s: 0.0,
+            rejoins: 0,
             bodies: &bodies,
         };
         for a in agents.iter_mut() {
@@ -1066,6 +1130,7 @@ mod tests {
                         no_path: p.no_path,
                         rejoin: p.rejoin,
                         incarnation: i as u32 + 1,
+                        rejoin_base: p.rejoin_base,
                     });
                 }
             }
@@ -1225,6 +1290,7 @@ goal = [7, 1]
                         no_path: p.no_path,
                         rejoin: p.rejoin,
                         incarnation: i as u32 + 1,
+                        rejoin_base: p.rejoin_base,
                     });
                 }
             }
@@ -1308,6 +1374,8 @@ goal = [7, 1]
         let mut alive = vec![true; n];
         let (mut generation, mut generation_start_s) = (0, 0.0);
         let mut rejoined = false;
+        let mut rejoins = 0;
+        let mut plan_seq = vec![0u32; n];
         let mut history: Vec<ReceivedPath> = Vec::new();
         let mut world = World::new(scenario, SimSettings::default()).unwrap();
         let dt = 1.0 / scenario.controller.control_hz;
@@ -1322,6 +1390,8 @@ goal = [7, 1]
                 world.freeze(victim);
                 generation += 1;
                 generation_start_s = now;
+                rejoins = 0;
+                plan_seq.iter_mut().for_each(|s| *s = 0);
             }
             if now >= back_at_s && !alive[victim] {
                 // A new process: it gets the paths from the bus's history.
@@ -1335,12 +1405,14 @@ goal = [7, 1]
                     pose: world.poses()[i],
                     lost: lost[i],
                     owner: owner[i],
+                    plan_seq: plan_seq[i],
                 })
                 .collect();
             let info = WorldInfo {
                 now_s: now,
                 generation,
                 generation_start_s,
+                rejoins,
                 bodies: &bodies,
             };
             let mut sent = Vec::new();
@@ -1360,13 +1432,18 @@ goal = [7, 1]
                         no_path: p.no_path,
                         rejoin: p.rejoin,
                         incarnation: a.incarnation,
+                        rejoin_base: p.rejoin_base,
                     });
                 }
                 heartbeat += 1;
                 statuses.push(a.status(heartbeat, now));
             }
             for p in sent {
-                if p.rejoin && lost[p.robot] && p.stamp.generation == generation {
+                if p.rejoin && p.rejoin_base == rejoins && p.stamp.generation == generation {
+                    rejoins += 1;
+                    plan_seq[p.robot] = rejoins;
+                }
+                if p.rejoin && lost[p.robot] && plan_seq[p.robot] == p.rejoin_base + 1 {
                     lost[p.robot] = false;
                     owner[p.robot] = p.incarnation;
                     world.release(p.robot);

@@ -21,6 +21,8 @@ const HEARTBEAT: Duration = Duration::from_millis(100);
 /// Without a world sample for this long (wall time) after the first, the simulator is gone
 /// (it publishes at least ten times a second, also while the clock holds).
 const SIM_SILENCE: Duration = Duration::from_secs(1);
+/// A silent simulator whose node still lives (a loaded machine) is given this long.
+const SIM_SILENCE_ALIVE: Duration = Duration::from_secs(15);
 /// A process that finds another one driving its robot's body gives up after this long (the
 /// simulator may still be finding out that the other one died).
 const OWNER_CONFLICT_PATIENCE: Duration = Duration::from_secs(3);
@@ -132,6 +134,8 @@ fn drive(
     let mut conflict_since: Option<Instant> = None;
     // The simulator's world publisher: the first one heard; any other is an impostor.
     let mut world_source: Option<u128> = None;
+    let mut last_sim_check: Option<Instant> = None;
+    let mut sim_alive = true;
     let started = Instant::now();
     let planning_delay = fault_planning_delay(me);
     if let Some(d) = planning_delay {
@@ -177,11 +181,13 @@ fn drive(
                     pose: Pose::new(b.x_m, b.y_m, b.heading_rad),
                     lost: b.flags & BODY_LOST != 0,
                     owner: b.owner,
+                    plan_seq: b.plan_seq,
                 }));
                 agent.on_world(&WorldInfo {
                     now_s: world.header.sim_time_s,
                     generation: world.header.generation,
                     generation_start_s: world.header.generation_start_s,
+                    rejoins: world.header.rejoins,
                     bodies: &body_states,
                 });
             }
@@ -302,7 +308,7 @@ fn drive(
                         | if p.rejoin { PATH_REJOIN } else { 0 },
                     generation: p.stamp.generation,
                     incarnation,
-                    _reserved: 0,
+                    rejoin_base: p.rejoin_base,
                 };
                 paths_out.send_slice_quietly(header, &cells)?;
                 match agent.successor() {
@@ -342,9 +348,18 @@ fn drive(
                 return Ok(Flow::Stop);
             }
             if let Some(t) = last_world_wall.filter(|t| t.elapsed() > SIM_SILENCE) {
-                return Err(RuntimeError::SimulatorGone {
-                    seconds: t.elapsed().as_secs_f64(),
-                });
+                // Gone for sure when its node is; a live but silent one gets longer.
+                let check_due =
+                    last_sim_check.is_none_or(|c: Instant| c.elapsed() > SIM_SILENCE / 4);
+                if check_due {
+                    last_sim_check = Some(Instant::now());
+                    sim_alive = bus.node_census().alive.iter().any(|name| name == "sim");
+                }
+                if !sim_alive || t.elapsed() > SIM_SILENCE_ALIVE {
+                    return Err(RuntimeError::SimulatorGone {
+                        seconds: t.elapsed().as_secs_f64(),
+                    });
+                }
             }
             Ok(Flow::Continue)
         },

@@ -138,6 +138,8 @@ struct Tracked {
     no_path: bool,
     times_lost: u32,
     rejoins: u32,
+    /// The generation's rejoin count at which its rejoin path was accepted (0: none).
+    plan_seq: u32,
 }
 
 impl Tracked {
@@ -169,6 +171,8 @@ struct Liveness {
     generation_start_s: f64,
     /// Per generation, the highest epoch any path had.
     epochs: std::collections::BTreeMap<u32, u32>,
+    /// Rejoin paths accepted in the current generation.
+    rejoins: u32,
 }
 
 impl Liveness {
@@ -183,6 +187,10 @@ impl Liveness {
         t.times_lost += 1;
         world.freeze(r);
         self.generation += 1;
+        self.rejoins = 0;
+        for t in &mut self.robots {
+            t.plan_seq = 0;
+        }
         self.generation_start_s = world.time_s();
         tracing::warn!(
             robot = r + 1,
@@ -215,6 +223,7 @@ fn simulate(
         generation: 0,
         generation_start_s: 0.0,
         epochs: std::collections::BTreeMap::new(),
+        rejoins: 0,
     };
     let mut running = false;
     let mut last_publish: Option<Instant> = None;
@@ -248,16 +257,24 @@ fn simulate(
                     Ok(p) => p,
                     Err(e) => return log_rejected("path", &e),
                 };
+                let current_rejoins = live.rejoins;
                 let t = &mut live.robots[p.robot];
                 publish_now |= t.claim(p.incarnation);
-                if p.rejoin && t.lost {
-                    if p.stamp.generation != live.generation {
+                if p.rejoin && (t.lost || t.is_owner(p.incarnation)) {
+                    // One rejoin at a time, each planned around every one accepted before it.
+                    if p.stamp.generation != live.generation || p.rejoin_base != current_rejoins {
                         tracing::info!(
                             robot = p.robot + 1,
-                            "ignored a rejoin path of an old generation"
+                            "a rejoin path came too late (another was accepted first); it plans again"
                         );
                         return;
                     }
+                    live.rejoins += 1;
+                    live.robots[p.robot].plan_seq = live.rejoins;
+                    publish_now = true;
+                }
+                let t = &mut live.robots[p.robot];
+                if p.rejoin && t.lost {
                     t.lost = false;
                     t.lost_since = None;
                     t.owner = p.incarnation;
@@ -476,6 +493,8 @@ fn simulate(
                             0
                         } | if t.lost { BODY_LOST } else { 0 },
                         owner: t.owner,
+                        plan_seq: t.plan_seq,
+                        _reserved: 0,
                     };
                 }
                 let clearance = world.min_clearance_m();
@@ -493,6 +512,8 @@ fn simulate(
                         | (u32::from(over_since.is_some()) * WORLD_RUN_OVER),
                     collisions: world.collisions() as u32,
                     generation: live.generation,
+                    rejoins: live.rejoins,
+                    _reserved: 0,
                 };
                 world_out.send_slice(header, &bodies)?;
                 last_publish = Some(Instant::now());
