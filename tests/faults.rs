@@ -339,7 +339,8 @@ fn the_same_robot_killed_twice_comes_back_twice() {
     let first = run.robot_pid(9);
     signal(first, libc::SIGKILL);
     run.wait_for_line("of robot 9 rejoining", |l| {
-        l.contains("robot rejoined") && l.contains("robot=9")
+        let back = l.contains("robot rejoined") || l.contains("everyone replans with it");
+        back && l.contains("robot=9")
     });
     let second = run.robot_pid(9);
     assert_ne!(first, second);

@@ -403,8 +403,15 @@ impl Agent {
             }
             Role::Lost => {
                 if !body.lost && body.owner == self.incarnation {
-                    // The simulator took the rejoin path: the body is this process's again.
+                    // The simulator took the rejoin path (or admitted it into a new
+                    // generation): the body is this process's again.
                     self.role = Role::Member;
+                    if self.execution.is_none() {
+                        let s = &self.scenario;
+                        if let Some(here) = cell_under(&self.grid, body.pose, s.cell_m) {
+                            self.start_cell = here;
+                        }
+                    }
                     if self.execution.is_some() {
                         self.set_phase(Phase::Executing);
                     }

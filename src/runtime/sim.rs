@@ -40,6 +40,9 @@ const NODE_CHECK_EVERY: Duration = Duration::from_millis(50);
 /// A robot that never announces itself is declared lost this long after the simulator
 /// started (or twice the failure timeout, if longer); should it start later, it rejoins.
 const STARTUP_GRACE_MIN: Duration = Duration::from_secs(20);
+/// A lost robot whose process is back gets this long to rejoin around the committed plan
+/// before it is admitted into a new generation that everyone plans with it.
+const REJOIN_PATIENCE: Duration = Duration::from_secs(4);
 /// The default failure timeout: a robot silent for this long is lost even if its process
 /// lives (it is paused or hung).
 pub const DEFAULT_FAILURE_TIMEOUT: Duration = Duration::from_secs(2);
@@ -197,6 +200,31 @@ impl Liveness {
             generation = self.generation,
             t = world.time_s(),
             "robot lost ({why}); its body is frozen and the others replan"
+        );
+    }
+
+    /// A lost robot's process is back but found no way around the committed plan: it joins
+    /// a new generation, which everyone plans again with it in its own priority.
+    fn admit(&mut self, r: usize, incarnation: u32, world: &mut World) {
+        let t = &mut self.robots[r];
+        t.lost = false;
+        t.lost_since = None;
+        t.owner = incarnation;
+        t.last_heard = Some(Instant::now());
+        t.newcomer = None;
+        t.rejoins += 1;
+        world.release(r);
+        self.generation += 1;
+        self.rejoins = 0;
+        for t in &mut self.robots {
+            t.plan_seq = 0;
+        }
+        self.generation_start_s = world.time_s();
+        tracing::warn!(
+            robot = r + 1,
+            generation = self.generation,
+            t = world.time_s(),
+            "robot back without a way around the plan; everyone replans with it"
         );
     }
 }
@@ -421,6 +449,21 @@ fn simulate(
                     let t = &live.robots[r];
                     if t.owner == 0 && !t.lost && t.last_heard.is_none() {
                         live.declare_lost(r, &mut world, "it never announced itself");
+                    }
+                }
+            }
+            // A lost robot whose process is back but has not found a way around the
+            // committed plan for a while (parked robots may wall it in for good): admit it
+            // into a new generation instead.
+            if !over {
+                for r in 0..n {
+                    let t = &live.robots[r];
+                    let back = t
+                        .newcomer
+                        .filter(|(_, h)| h.elapsed() < options.failure_timeout);
+                    let waited = t.lost_since.is_some_and(|l| l.elapsed() > REJOIN_PATIENCE);
+                    if let (true, true, Some((incarnation, _))) = (t.lost, waited, back) {
+                        live.admit(r, incarnation, &mut world);
                     }
                 }
             }
