@@ -511,6 +511,14 @@ fn simulate(
                 && since_step >= interval
                 && (all_answered || since_step >= LOCKSTEP_GRACE);
             if step_now {
+                // A driving robot that has not answered the last sample (paused, hung, or run
+                // late by the OS) must not drive on its old command: stop its wheels for
+                // this tick. Its next command drives it again.
+                for i in (0..n).filter(|&i| driving(i)) {
+                    if answered_s[i] < world.time_s() - 1e-9 {
+                        world.stop(i);
+                    }
+                }
                 last_step = Instant::now();
                 let now_s = world.time_s();
                 let events = world.step(tick_s);

@@ -267,6 +267,14 @@ impl World {
         }
     }
 
+    /// Stops a robot's wheels now, as the watchdog would, without making it deaf: its next
+    /// command drives it again. For a robot that missed a control cycle.
+    pub fn stop(&mut self, robot: usize) {
+        if let Some(body) = self.robots.get_mut(robot) {
+            body.wheels = WheelSpeeds::STOP;
+        }
+    }
+
     pub fn is_frozen(&self, robot: usize) -> bool {
         self.robots.get(robot).is_some_and(|b| b.frozen)
     }
