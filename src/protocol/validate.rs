@@ -75,6 +75,18 @@ fn robot_index(robot: u32, robots: usize) -> Result<usize, Rejected> {
     }
 }
 
+/// A message stamped older than the newest one accepted from the same robot is from the past.
+fn not_older(robot: usize, stamp: Stamp, newest: Option<Stamp>) -> Result<(), Rejected> {
+    match newest.filter(|&current| stamp < current) {
+        Some(current) => Err(Rejected::EpochFromThePast {
+            robot,
+            stamp,
+            current,
+        }),
+        None => Ok(()),
+    }
+}
+
 /// Checks a `paths` sample. `newest` is the newest stamp already accepted from the same
 /// robot, if any; an older one is from the past (a re-sent equal stamp is accepted).
 pub fn validate_path(
@@ -97,13 +109,7 @@ pub fn validate_path(
         });
     }
     let stamp = Stamp::new(header.generation, header.epoch);
-    if let Some(current) = newest.filter(|&c| stamp < c) {
-        return Err(Rejected::EpochFromThePast {
-            robot,
-            stamp,
-            current,
-        });
-    }
+    not_older(robot, stamp, newest)?;
     if !header.t0_s.is_finite() {
         return Err(Rejected::NotFinite { what: "path t0" });
     }
@@ -175,13 +181,7 @@ pub fn validate_status(
         phase: status.phase,
     })?;
     let stamp = Stamp::new(status.generation, status.epoch);
-    if let Some(current) = newest.filter(|&c| stamp < c) {
-        return Err(Rejected::EpochFromThePast {
-            robot,
-            stamp,
-            current,
-        });
-    }
+    not_older(robot, stamp, newest)?;
     if !status.sim_time_s.is_finite() {
         return Err(Rejected::NotFinite {
             what: "status sim time",

@@ -152,6 +152,18 @@ pub fn body_cells(grid: &Grid, pose: Pose, radius_m: f64, cell_m: f64) -> Vec<Ce
     cells
 }
 
+/// Scripted obstacles from absolute step `offset` on (each stays on its last cell after its
+/// script ends).
+fn obstacles_from(obstacles: &[Vec<CellIndex>], offset: usize) -> Vec<Vec<CellIndex>> {
+    obstacles
+        .iter()
+        .map(|o| match o.get(offset..) {
+            Some(rest) if !rest.is_empty() => rest.to_vec(),
+            _ => o.last().map(|&c| vec![c]).unwrap_or_default(),
+        })
+        .collect()
+}
+
 /// The cell whose square holds a body's centre, if it is on the map.
 fn cell_under(grid: &Grid, pose: Pose, cell_m: f64) -> Option<CellIndex> {
     let (x, y) = ((pose.x_m / cell_m).floor(), (pose.y_m / cell_m).floor());
@@ -514,14 +526,7 @@ impl Agent {
         frozen.dedup();
         let first_step = (world.generation_start_s / s.step_s).floor().max(0.0) as u32;
         let step_offset = first_step + REPLAN_LEAD_STEPS;
-        let obstacles = self
-            .base_obstacles
-            .iter()
-            .map(|o| match o.get(step_offset as usize..) {
-                Some(rest) if !rest.is_empty() => rest.to_vec(),
-                _ => o.last().map(|&c| vec![c]).unwrap_or_default(),
-            })
-            .collect();
+        let obstacles = obstacles_from(&self.base_obstacles, step_offset as usize);
         let order: Vec<usize> = s
             .priority_order()
             .into_iter()
@@ -963,11 +968,8 @@ impl Agent {
         let join = now_step.max(reached) + JOIN_MARGIN_STEPS;
         let mut table = ReservationTable::new(&self.grid, self.settings.separation);
         let absolute = (t0_s / s.step_s).round().max(0.0) as usize + join as usize;
-        for o in &self.base_obstacles {
-            match o.get(absolute..) {
-                Some(rest) if !rest.is_empty() => table.reserve_path(rest),
-                _ => table.reserve_path(&o[o.len().saturating_sub(1)..]),
-            }
+        for o in obstacles_from(&self.base_obstacles, absolute) {
+            table.reserve_path(&o);
         }
         for &f in &frozen {
             table.reserve_static(f);
@@ -1016,14 +1018,7 @@ impl Agent {
         // The plan's step 0 is at t0: scripted obstacles from that step on.
         let offset = (t0_s / s.step_s).round().max(0.0) as usize;
         self.gen.step_offset = offset as u32;
-        self.gen.obstacles = self
-            .base_obstacles
-            .iter()
-            .map(|o| match o.get(offset..) {
-                Some(rest) if !rest.is_empty() => rest.to_vec(),
-                _ => o.last().map(|&c| vec![c]).unwrap_or_default(),
-            })
-            .collect();
+        self.gen.obstacles = obstacles_from(&self.base_obstacles, offset);
         self.my_rejoin = Some((cells.clone(), plan, t0_s, self.world_rejoins));
         tracing::info!(
             robot = self.me + 1,

@@ -179,6 +179,16 @@ struct Liveness {
 }
 
 impl Liveness {
+    /// A new generation begins now: every robot replans, and no rejoin is accepted yet.
+    fn begin_generation(&mut self, world: &World) {
+        self.generation += 1;
+        self.rejoins = 0;
+        for t in &mut self.robots {
+            t.plan_seq = 0;
+        }
+        self.generation_start_s = world.time_s();
+    }
+
     fn declare_lost(&mut self, r: usize, world: &mut World, why: &str) {
         let t = &mut self.robots[r];
         if t.lost {
@@ -189,12 +199,7 @@ impl Liveness {
         t.lost_since = Some(Instant::now());
         t.times_lost += 1;
         world.freeze(r);
-        self.generation += 1;
-        self.rejoins = 0;
-        for t in &mut self.robots {
-            t.plan_seq = 0;
-        }
-        self.generation_start_s = world.time_s();
+        self.begin_generation(world);
         tracing::warn!(
             robot = r + 1,
             generation = self.generation,
@@ -214,12 +219,7 @@ impl Liveness {
         t.newcomer = None;
         t.rejoins += 1;
         world.release(r);
-        self.generation += 1;
-        self.rejoins = 0;
-        for t in &mut self.robots {
-            t.plan_seq = 0;
-        }
-        self.generation_start_s = world.time_s();
+        self.begin_generation(world);
         tracing::warn!(
             robot = r + 1,
             generation = self.generation,
