@@ -76,6 +76,23 @@ pub struct OutgoingPath {
     pub rejoin_base: u32,
 }
 
+impl OutgoingPath {
+    /// The path as robot `robot` (0-based) run by `incarnation` sends it, as its receivers
+    /// take it in.
+    pub fn received(&self, robot: usize, incarnation: u32) -> ReceivedPath {
+        ReceivedPath {
+            robot,
+            stamp: self.stamp,
+            t0_s: self.t0_s,
+            cells: self.cells.clone(),
+            no_path: self.no_path,
+            rejoin: self.rejoin,
+            incarnation,
+            rejoin_base: self.rejoin_base,
+        }
+    }
+}
+
 /// What one step of the agent asks its caller to do.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Actions {
@@ -795,16 +812,7 @@ impl Agent {
         self.published = Some(stamp);
         self.set_phase(Phase::Planned);
         // Its own path counts as received at once; the bus echo is then a duplicate.
-        self.on_path(ReceivedPath {
-            robot: self.me,
-            stamp,
-            t0_s: outgoing.t0_s,
-            cells: outgoing.cells.clone(),
-            no_path: outgoing.no_path,
-            rejoin: false,
-            incarnation: self.incarnation,
-            rejoin_base: 0,
-        });
+        self.on_path(outgoing.received(self.me, self.incarnation));
         Some(outgoing)
     }
 
@@ -1124,16 +1132,7 @@ mod tests {
             for i in (0..n).rev() {
                 let actions = agents[i].step(0.0, None);
                 if let Some(p) = actions.publish {
-                    inbox.push(ReceivedPath {
-                        robot: i,
-                        stamp: p.stamp,
-                        t0_s: p.t0_s,
-                        cells: p.cells,
-                        no_path: p.no_path,
-                        rejoin: p.rejoin,
-                        incarnation: i as u32 + 1,
-                        rejoin_base: p.rejoin_base,
-                    });
+                    inbox.push(p.received(i, i as u32 + 1));
                 }
             }
             for p in inbox.drain(..) {
@@ -1284,16 +1283,7 @@ goal = [7, 1]
             let mut sent = Vec::new();
             for (i, a) in agents.iter_mut().enumerate() {
                 if let Some(p) = a.step(0.0, None).publish {
-                    sent.push(ReceivedPath {
-                        robot: i,
-                        stamp: p.stamp,
-                        t0_s: p.t0_s,
-                        cells: p.cells,
-                        no_path: p.no_path,
-                        rejoin: p.rejoin,
-                        incarnation: i as u32 + 1,
-                        rejoin_base: p.rejoin_base,
-                    });
+                    sent.push(p.received(i, i as u32 + 1));
                 }
             }
             for p in sent {
@@ -1426,16 +1416,7 @@ goal = [7, 1]
                     let _ = world.set_wheels(i, w, now);
                 }
                 if let Some(p) = actions.publish {
-                    sent.push(ReceivedPath {
-                        robot: i,
-                        stamp: p.stamp,
-                        t0_s: p.t0_s,
-                        cells: p.cells,
-                        no_path: p.no_path,
-                        rejoin: p.rejoin,
-                        incarnation: a.incarnation,
-                        rejoin_base: p.rejoin_base,
-                    });
+                    sent.push(p.received(i, a.incarnation));
                 }
                 heartbeat += 1;
                 statuses.push(a.status(heartbeat, now));
