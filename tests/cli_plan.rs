@@ -412,6 +412,42 @@ fn without_agents_every_scen_line_is_planned() {
 }
 
 #[test]
+fn goal_traffic_order_and_promotions_plan_valid_solutions() {
+    let dir = scratch("goal-traffic");
+    let b = benchmarks();
+    let map = b.join("maps/random-32-32-10.map");
+    let scen = b.join("scen/random-32-32-10-random-1.scen");
+    let mut solved = Vec::new();
+    for extra in [
+        &["--order", "goal-traffic", "--rpp"][..],
+        &["--order", "goal-traffic", "--rpp", "--promotions", "0"][..],
+        &["--promotions", "0"][..],
+    ] {
+        let out_file = dir.join("solution.json");
+        let out = plan_random(200, &out_file, extra);
+        assert!(
+            matches!(out.status.code(), Some(0) | Some(3)),
+            "{extra:?}: {}",
+            text(&out.stderr)
+        );
+        assert_valid(&[&map, &scen, Path::new("200")], &out_file, &[]);
+        let file = json(&out_file);
+        let order: Vec<u64> = file["order"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap())
+            .collect();
+        let mut sorted = order.clone();
+        sorted.sort();
+        assert_eq!(sorted, (1..=200).collect::<Vec<u64>>(), "a permutation");
+        solved.push((file["solved"].as_u64().unwrap(), order));
+    }
+    // The goal-traffic order is not the given one (robot 1 first).
+    assert_ne!(solved[0].1, (1..=200).collect::<Vec<u64>>());
+}
+
+#[test]
 fn bad_flags_exit_2() {
     for args in [
         vec!["plan", "--agents", "3"],
@@ -419,6 +455,9 @@ fn bad_flags_exit_2() {
         vec!["plan", "--planner", "dijkstra", "configs/maze1.toml"],
         vec!["plan", "configs/maze1.toml", "--time-limit", "-1"],
         vec!["plan", "configs/maze1.toml", "--agents", "3"],
+        vec!["plan", "configs/maze1.toml", "--order", "shortest"],
+        vec!["plan", "configs/maze1.toml", "--promotions", "-1"],
+        vec!["plan", "configs/maze1.toml", "--promotions", "300"],
         vec!["validate", "configs/maze1.toml"],
         vec!["validate", "a.map", "b.scen", "many", "s.json"],
     ] {

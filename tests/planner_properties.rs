@@ -1,11 +1,12 @@
 //! Property tests of the planning core on random small maps: SIPP and space-time A* agree on
 //! every robot's cost, every prioritized plan passes the independent checker (both separation
-//! rules, with and without RPP, with restarts), and planning is deterministic.
+//! rules, with and without RPP, with restarts, in the given and the goal-traffic order, with
+//! any number of promotions), and planning is deterministic.
 
 use fleet::map::{Cell, DistanceTable, Grid, Task, UNREACHABLE};
 use fleet::plan::{
-    check_solution, plan, plan_robot, reservations_for, Instance, PlanSettings, Planner, Round,
-    Separation, Workspace,
+    check_solution, goal_traffic_order, plan, plan_robot, reservations_for, Instance, PlanSettings,
+    Planner, Round, Separation, Workspace,
 };
 use proptest::prelude::*;
 
@@ -60,9 +61,25 @@ fn settings(planner: Planner, separation: Separation, rpp: bool) -> PlanSettings
 }
 
 fn run(grid: &Grid, tasks: &[Task], s: &PlanSettings) -> fleet::plan::Solution {
+    run_ordered(grid, tasks, s, false)
+}
+
+/// Plans in the given order, or in the goal-traffic order.
+fn run_ordered(
+    grid: &Grid,
+    tasks: &[Task],
+    s: &PlanSettings,
+    by_traffic: bool,
+) -> fleet::plan::Solution {
     let instance = Instance::new(grid, tasks);
-    let order: Vec<usize> = (0..tasks.len()).collect();
-    plan(&instance, s, &order, &mut Workspace::new(), &mut || true)
+    let mut workspace = Workspace::new();
+    let given: Vec<usize> = (0..tasks.len()).collect();
+    let order = if by_traffic {
+        goal_traffic_order(grid, tasks, &given, &mut workspace.distances)
+    } else {
+        given
+    };
+    plan(&instance, s, &order, &mut workspace, &mut || true)
 }
 
 fn cells_of(grid: &Grid, paths: &[Vec<u32>]) -> Vec<Vec<Cell>> {
@@ -118,11 +135,13 @@ proptest! {
         seed_rule in any::<bool>(),
         rpp in any::<bool>(),
         restarts in 0u32..3,
+        promotions in 0u8..4,
+        by_traffic in any::<bool>(),
     ) {
         let planner = if astar { Planner::Astar } else { Planner::Sipp };
         let separation = if seed_rule { Separation::Seed } else { Separation::VertexEdge };
-        let s = PlanSettings { restarts, seed: 7, ..settings(planner, separation, rpp) };
-        let solution = run(&grid, &tasks, &s);
+        let s = PlanSettings { restarts, seed: 7, promotions, ..settings(planner, separation, rpp) };
+        let solution = run_ordered(&grid, &tasks, &s, by_traffic);
         let paths = cells_of(&grid, &solution.paths);
         let violations = check_solution(&grid, &tasks, &paths, &solution.solved, separation);
         prop_assert!(violations.is_empty(), "{:?} on {:?}", violations, tasks);

@@ -9,7 +9,7 @@ use clap::Args;
 
 use crate::plan::{PlanSettings, Planner, Separation};
 
-use super::plan::plan_loaded;
+use super::plan::{plan_loaded, OrderArg};
 use super::validate::validate;
 use super::{CliError, LoadedInstance, EXIT_FAILURE, EXIT_OK};
 
@@ -30,6 +30,7 @@ struct Case {
     map: &'static str,
     agents: usize,
     settings: PlanSettings,
+    order: OrderArg,
     time_limit: Option<Duration>,
     /// What the README promises for this case.
     target: &'static str,
@@ -49,12 +50,27 @@ fn cases() -> Vec<Case> {
         separation: Separation::Seed,
         ..default
     };
+    // Robots with busy goals last, and the RPP start rule: the configuration that solves
+    // most; with promotions 0 it trades a few robots for fewer repair rounds.
+    let ordered = PlanSettings {
+        rpp: true,
+        ..default
+    };
+    let ordered_fast = PlanSettings {
+        promotions: 0,
+        ..ordered
+    };
     let c = |map, agents, settings, time_limit: Option<f64>, target| Case {
         map,
         agents,
         settings,
+        order: OrderArg::Given,
         time_limit: time_limit.map(Duration::from_secs_f64),
         target,
+    };
+    let by_traffic = |case: Case| Case {
+        order: OrderArg::GoalTraffic,
+        ..case
     };
     vec![
         c("random-32-32-10", 50, default, None, "all 50 solved"),
@@ -68,7 +84,21 @@ fn cases() -> Vec<Case> {
             None,
             ">= 390 solved, < 100 ms",
         ),
-        c("random-32-32-10", 400, restarts, Some(30.0), "400 solved"),
+        by_traffic(c(
+            "random-32-32-10",
+            400,
+            ordered_fast,
+            None,
+            ">= 390 solved, < 100 ms",
+        )),
+        by_traffic(c("random-32-32-10", 400, ordered, None, "400 solved")),
+        by_traffic(c(
+            "random-32-32-10",
+            400,
+            restarts,
+            Some(30.0),
+            "400 solved",
+        )),
         c(
             "warehouse-10-20-10-2-1",
             400,
@@ -83,6 +113,13 @@ fn cases() -> Vec<Case> {
             None,
             "all solved, < 2 s",
         ),
+        by_traffic(c(
+            "warehouse-10-20-10-2-1",
+            1000,
+            ordered_fast,
+            None,
+            "all solved, < 2 s",
+        )),
         c("den520d", 1000, default, None, "< 3 s"),
     ]
 }
@@ -96,10 +133,15 @@ pub fn run(args: &BenchArgs) -> Result<u8, CliError> {
     let mut all_valid = true;
     for case in cases() {
         let label = format!(
-            "{} {} {}{}",
+            "{} {} {}{}{}",
             case.map,
             case.agents,
             case.settings.planner.name(),
+            if case.order == OrderArg::GoalTraffic {
+                " goal-traffic"
+            } else {
+                ""
+            },
             if case.settings.restarts > 0 {
                 " restarts"
             } else {
@@ -121,7 +163,7 @@ pub fn run(args: &BenchArgs) -> Result<u8, CliError> {
         let mut times = Vec::new();
         let mut last = None;
         for _ in 0..args.repeat {
-            let planned = plan_loaded(&loaded, &case.settings, case.time_limit);
+            let planned = plan_loaded(&loaded, &case.settings, case.order, case.time_limit);
             times.push(planned.elapsed);
             last = Some(planned);
         }
@@ -133,6 +175,15 @@ pub fn run(args: &BenchArgs) -> Result<u8, CliError> {
         let mut flags = case.settings.planner.name().to_string();
         if case.settings.separation == Separation::Seed {
             flags.push_str(", seed");
+        }
+        if case.order == OrderArg::GoalTraffic {
+            flags.push_str(", goal-traffic order");
+        }
+        if case.settings.rpp {
+            flags.push_str(", rpp");
+        }
+        if case.settings.promotions != PlanSettings::default().promotions {
+            flags.push_str(&format!(", promotions {}", case.settings.promotions));
         }
         if case.settings.restarts > 0 {
             flags.push_str(&format!(", {} orders", planned.solution.orders_tried));

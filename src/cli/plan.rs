@@ -31,6 +31,16 @@ impl From<SeparationArg> for Separation {
     }
 }
 
+/// The priority order `fleet plan` starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OrderArg {
+    /// The scenario's: its priorities, or a scen's line order (the first line is highest).
+    Given,
+    /// Robots whose goals few shortest paths cross first, busy goals last (ties in the given
+    /// order); see `plan::goal_traffic_order`.
+    GoalTraffic,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum FormatArg {
     /// fleet's solution JSON (DESIGN.md).
@@ -60,6 +70,10 @@ pub struct PlanningArgs {
     /// Stop trying new orders after this many seconds (the first order always completes).
     #[arg(long, value_name = "SECS")]
     pub time_limit: Option<f64>,
+    /// How often a robot without a path that a robot above crossed moves up the order before
+    /// it stays on its start as an obstacle (0: at once; more solves more, fewer is faster).
+    #[arg(long, value_name = "N", default_value_t = plan::DEFAULT_PROMOTIONS)]
+    pub promotions: u8,
 }
 
 impl PlanningArgs {
@@ -73,6 +87,7 @@ impl PlanningArgs {
             rpp: self.rpp,
             restarts: self.restarts,
             seed: self.seed,
+            promotions: self.promotions,
         }
     }
 
@@ -106,6 +121,9 @@ pub struct PlanArgs {
     pub out: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "json")]
     pub format: FormatArg,
+    /// The priority order to plan in (restarts start from it).
+    #[arg(long, value_enum, default_value = "given")]
+    pub order: OrderArg,
     #[command(flatten)]
     pub planning: PlanningArgs,
 }
@@ -123,6 +141,7 @@ pub struct Planned {
 pub fn plan_loaded(
     loaded: &LoadedInstance,
     settings: &PlanSettings,
+    order: OrderArg,
     time_limit: Option<Duration>,
 ) -> Planned {
     let instance = Instance {
@@ -134,10 +153,20 @@ pub fn plan_loaded(
     let started = Instant::now();
     let mut keep_going = || time_limit.is_none_or(|limit| started.elapsed() < limit);
     let mut workspace = plan::Workspace::new();
+    // Computing the order is part of planning, so it is inside the measured time.
+    let initial_order = match order {
+        OrderArg::Given => loaded.order.clone(),
+        OrderArg::GoalTraffic => plan::goal_traffic_order(
+            &loaded.grid,
+            &loaded.tasks,
+            &loaded.order,
+            &mut workspace.distances,
+        ),
+    };
     let solution = plan::plan(
         &instance,
         settings,
-        &loaded.order,
+        &initial_order,
         &mut workspace,
         &mut keep_going,
     );
@@ -200,7 +229,7 @@ pub fn run(args: &PlanArgs) -> Result<u8, CliError> {
         args.agents,
     )?;
     let settings = args.planning.settings();
-    let planned = plan_loaded(&loaded, &settings, args.planning.time_limit()?);
+    let planned = plan_loaded(&loaded, &settings, args.order, args.planning.time_limit()?);
     if let Some(out) = &args.out {
         let text = match args.format {
             FormatArg::Json => planned.file.to_json(),

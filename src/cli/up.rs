@@ -81,6 +81,8 @@ fn robot_args(p: &PlanningArgs) -> Result<Vec<String>, CliError> {
     if p.rpp {
         args.push("--rpp".to_string());
     }
+    args.push("--promotions".to_string());
+    args.push(p.promotions.to_string());
     Ok(args)
 }
 

@@ -9,6 +9,7 @@ use std::sync::Arc;
 
 use rustc_hash::FxHashMap;
 
+use super::grid::NO_CELL;
 use super::{CellIndex, Grid};
 
 /// Distance of a cell from which the goal cannot be reached.
@@ -25,26 +26,38 @@ pub struct DistanceTable {
 impl DistanceTable {
     /// Backward BFS from `goal` over the free cells of `grid`.
     pub fn new(grid: &Grid, goal: CellIndex) -> Self {
-        let mut distance = vec![UNREACHABLE; grid.len()];
+        let cells = grid.len();
+        // One slot past the map stands for every missing neighbour; it reads as reached, so
+        // the loop below needs no branch per neighbour (whether a neighbour is new is a coin
+        // flip the branch predictor loses, and that cost most of the time).
+        let sentinel = cells as CellIndex;
+        let mut distance = vec![UNREACHABLE; cells + 1];
+        distance[cells] = 0;
         // Every cell enters the queue at most once, so a vector with a read cursor is the
-        // whole FIFO.
-        let mut queue = Vec::with_capacity(grid.len());
+        // whole FIFO; a rejected neighbour is written past the tail and overwritten.
+        let mut queue = vec![0 as CellIndex; cells + 4];
+        let mut tail = 0;
         if grid.is_free_index(goal) {
             distance[goal as usize] = 0;
-            queue.push(goal);
+            queue[0] = goal;
+            tail = 1;
         }
+        let adjacency = grid.adjacency();
         let mut head = 0;
-        while let Some(&cell) = queue.get(head) {
+        while head < tail {
+            let cell = queue[head];
             head += 1;
             let next = distance[cell as usize] + 1;
-            for n in grid.neighbours(cell) {
+            for n in adjacency[cell as usize] {
+                let n = if n == NO_CELL { sentinel } else { n };
                 let d = &mut distance[n as usize];
-                if *d == UNREACHABLE {
-                    *d = next;
-                    queue.push(n);
-                }
+                let new = *d == UNREACHABLE;
+                *d = if new { next } else { *d };
+                queue[tail] = n;
+                tail += new as usize;
             }
         }
+        distance.truncate(cells);
         Self { goal, distance }
     }
 

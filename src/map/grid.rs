@@ -40,9 +40,11 @@ pub struct Grid {
     /// Per cell its free 4-neighbours (up, down, left, right), [`NO_CELL`] where there is none:
     /// every search asks for them at every step, so they are computed once.
     adjacent: Vec<[CellIndex; 4]>,
+    free_cells: usize,
 }
 
-const NO_CELL: CellIndex = CellIndex::MAX;
+/// Marks a missing neighbour in [`Grid::adjacency`].
+pub const NO_CELL: CellIndex = CellIndex::MAX;
 
 impl Grid {
     /// Builds a grid from row-major passability flags. The caller guarantees
@@ -67,11 +69,13 @@ impl Grid {
                 around
             })
             .collect();
+        let free_cells = free.iter().filter(|f| **f).count();
         Self {
             width,
             height,
             free,
             adjacent,
+            free_cells,
         }
     }
 
@@ -93,7 +97,7 @@ impl Grid {
     }
 
     pub fn free_cell_count(&self) -> usize {
-        self.free.iter().filter(|f| **f).count()
+        self.free_cells
     }
 
     pub fn contains(&self, cell: Cell) -> bool {
@@ -121,6 +125,12 @@ impl Grid {
     /// The free 4-neighbours of a cell, in the fixed order up, down, left, right (the study's
     /// action order), so that every search that uses it is deterministic.
     #[inline]
+    /// Per cell its four neighbour slots (up, down, left, right), [`NO_CELL`] where a wall or
+    /// the edge is: for loops that must not branch on each neighbour.
+    pub fn adjacency(&self) -> &[[CellIndex; 4]] {
+        &self.adjacent
+    }
+
     pub fn neighbours(&self, index: CellIndex) -> impl Iterator<Item = CellIndex> + '_ {
         self.adjacent[index as usize]
             .into_iter()

@@ -22,8 +22,8 @@ use crate::map::{CellIndex, DistanceCache, DistanceTable, Grid, Task, UNREACHABL
 pub use astar::space_time_astar;
 pub use check::{check_solution, Violation};
 pub use prioritized::{
-    next_round, plan, plan_in_order, plan_robot, reservations_for, rpp_avoid, Instance,
-    OrderOutcome, Round, Solution, MAX_PROMOTIONS,
+    goal_traffic_order, next_round, plan, plan_in_order, plan_robot, replan_robot,
+    reservations_for, rpp_avoid, Instance, OrderOutcome, Round, Solution, DEFAULT_PROMOTIONS,
 };
 pub use reservations::{Interval, ReservationTable, FOREVER};
 pub use sipp::{sipp, sipp_with, SippScratch};
@@ -83,6 +83,10 @@ pub struct PlanSettings {
     pub restarts: u32,
     /// Seed of the random priority orders.
     pub seed: u64,
+    /// How often a robot without a path that a robot above it crossed may be moved up the
+    /// order (see [`next_round`]) before it stays on its start as a static obstacle: more
+    /// solves more robots, fewer plans faster.
+    pub promotions: u8,
 }
 
 impl Default for PlanSettings {
@@ -93,6 +97,7 @@ impl Default for PlanSettings {
             rpp: false,
             restarts: 0,
             seed: 0,
+            promotions: DEFAULT_PROMOTIONS,
         }
     }
 }

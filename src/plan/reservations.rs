@@ -118,6 +118,28 @@ impl ReservationTable {
         from != to && !self.edges.is_empty() && self.edges.contains(&self.edge_key(to, from, t))
     }
 
+    /// Whether a robot could follow `path` (one cell per step from step 0) and then stay on
+    /// its last cell for ever without meeting any reservation: what a search's result
+    /// satisfies, checked without searching.
+    pub fn admits(&self, path: &[CellIndex]) -> bool {
+        let Some((&last, _)) = path.split_last() else {
+            return false;
+        };
+        let steps_free = path
+            .iter()
+            .enumerate()
+            .all(|(t, &cell)| self.is_free(cell, t as u32));
+        let no_swap = path
+            .windows(2)
+            .enumerate()
+            .all(|(t, pair)| !self.is_swap_blocked(pair[0], pair[1], t as u32));
+        steps_free
+            && no_swap
+            && self
+                .interval_at(last, (path.len() - 1) as u32)
+                .is_some_and(|(_, iv)| iv.is_unbounded())
+    }
+
     /// Reserves a path for its robot: its cell at every step from 0, its moves, and its last
     /// cell for ever after.
     pub fn reserve_path(&mut self, path: &[CellIndex]) {
@@ -281,6 +303,28 @@ mod tests {
         assert!(!table.is_swap_blocked(0, 1, 0));
         assert!(!table.is_swap_blocked(2, 1, 0));
         assert_eq!(table.settled_from(), 3);
+    }
+
+    #[test]
+    fn admits_only_paths_clear_of_every_reservation() {
+        let grid = line(4);
+        let mut table = ReservationTable::new(&grid, Separation::VertexEdge);
+        table.reserve_path(&[0, 1, 1]);
+        assert!(table.admits(&[3, 2]));
+        // Vertex: on cell 1 at step 1.
+        assert!(!table.admits(&[2, 1]));
+        // Swap: 1 → 0 while the other robot moves 0 → 1.
+        let mut swap = ReservationTable::new(&grid, Separation::VertexEdge);
+        swap.reserve_path(&[0, 1]);
+        assert!(!swap.admits(&[1, 0, 0]));
+        // Goal persistence: the other robot parks on 1 for ever, so 2 → 1 later is refused,
+        // and so is ending on a cell that a higher robot enters afterwards.
+        assert!(!table.admits(&[2, 2, 2, 1]));
+        let mut later = ReservationTable::new(&grid, Separation::VertexEdge);
+        later.reserve_path(&[3, 3, 3, 2]);
+        assert!(!later.admits(&[1, 2]));
+        assert!(later.admits(&[2, 1]));
+        assert!(!table.admits(&[]));
     }
 
     #[test]

@@ -144,3 +144,24 @@ fn seed_separation_forbids_a_goal_next_to_a_parked_robot() {
         None
     );
 }
+
+/// A higher robot waits in a side pocket, then parks at the mouth of the dead end that holds
+/// the goal. Whether the robot gets in first depends on one step; both planners must agree,
+/// and SIPP's deadline pruning (which applies to searches this long on a map this small)
+/// must not cut the path that exists.
+#[test]
+fn a_goal_sealed_later_is_reached_only_if_there_is_time() {
+    let g = grid(&[".......", "@@@@@.@"]);
+    let parks_at = |step: usize| {
+        let mut p = vec![(5, 1); step];
+        p.push((5, 0));
+        p
+    };
+    let just_in_time = plan_both(&g, Separation::VertexEdge, &[parks_at(6)], (0, 0), (6, 0));
+    assert_eq!(
+        just_in_time,
+        Some(vec![(0, 0), (1, 0), (2, 0), (3, 0), (4, 0), (5, 0), (6, 0)])
+    );
+    let too_late = plan_both(&g, Separation::VertexEdge, &[parks_at(5)], (0, 0), (6, 0));
+    assert_eq!(too_late, None);
+}

@@ -9,9 +9,6 @@
 //! when no such path exists. The (cell, interval) space is finite, so the search always ends.
 //! The cost equals that of space-time A* on the same problem (property-tested).
 
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
-
 use crate::map::{CellIndex, UNREACHABLE};
 
 use super::{SearchOutcome, SearchProblem};
@@ -37,7 +34,102 @@ pub struct SippScratch {
     base: Vec<u32>,
     best: Vec<u32>,
     generation: u32,
+    /// Per cell the latest step at which the robot may stand there and still reach its goal
+    /// (see [`SippScratch::compute_deadlines`]); filled only for searches that run long.
+    deadline: Vec<i64>,
+    deadline_queue: Vec<CellIndex>,
+    deadline_buckets: Vec<Vec<CellIndex>>,
+    open: BucketQueue,
 }
+
+/// The open list, ordered by f, then h, then first pushed — the order a binary heap on
+/// `(f, h, node)` would give, without its logarithmic pops (which were a fifth of the search's
+/// time). f never decreases during a search (the heuristic is consistent), so entries wait in
+/// one bucket per f value; the bucket of the current f is spread into one FIFO per h, and a
+/// cursor walks up from the smallest h.
+#[derive(Debug, Default)]
+struct BucketQueue {
+    /// `later[i]` holds the entries with f = `base + i` as (h, node), in push order.
+    later: Vec<Vec<(u32, u32)>>,
+    base: u32,
+    current: usize,
+    /// The current f's entries by h: nodes in push order, and how many were taken.
+    by_h: Vec<(Vec<u32>, usize)>,
+    lowest_h: usize,
+    waiting: usize,
+}
+
+impl BucketQueue {
+    fn reset(&mut self, base: u32) {
+        self.later.iter_mut().for_each(Vec::clear);
+        for (nodes, taken) in &mut self.by_h {
+            nodes.clear();
+            *taken = 0;
+        }
+        self.base = base;
+        self.current = 0;
+        self.lowest_h = usize::MAX;
+        self.waiting = 0;
+    }
+
+    #[inline]
+    fn push(&mut self, f: u32, h: u32, node: u32) {
+        let i = (f - self.base) as usize;
+        if i == self.current {
+            self.push_current(h as usize, node);
+        } else {
+            if i >= self.later.len() {
+                self.later.resize_with(i + 1, Vec::new);
+            }
+            self.later[i].push((h, node));
+        }
+    }
+
+    #[inline]
+    fn push_current(&mut self, h: usize, node: u32) {
+        if h >= self.by_h.len() {
+            self.by_h.resize_with(h + 1, Default::default);
+        }
+        self.by_h[h].0.push(node);
+        self.lowest_h = self.lowest_h.min(h);
+        self.waiting += 1;
+    }
+
+    #[inline]
+    fn pop(&mut self) -> Option<u32> {
+        while self.waiting == 0 {
+            self.current += 1;
+            self.lowest_h = usize::MAX;
+            let Some(bucket) = self.later.get_mut(self.current) else {
+                return None;
+            };
+            let bucket = std::mem::take(bucket);
+            for &(h, node) in &bucket {
+                self.push_current(h as usize, node);
+            }
+            // Hand the allocation back for the next search.
+            let mut bucket = bucket;
+            bucket.clear();
+            self.later[self.current] = bucket;
+        }
+        loop {
+            let (nodes, taken) = &mut self.by_h[self.lowest_h];
+            if let Some(&node) = nodes.get(*taken) {
+                *taken += 1;
+                self.waiting -= 1;
+                return Some(node);
+            }
+            nodes.clear();
+            *taken = 0;
+            self.lowest_h += 1;
+        }
+    }
+}
+
+/// A deadline that nothing closes.
+const NO_DEADLINE: i64 = i64::MAX;
+/// The deadline of a cell from which the goal can never be reached.
+const TOO_LATE: i64 = -1;
 
 impl SippScratch {
     fn begin(&mut self, cells: usize) {
@@ -63,6 +155,102 @@ impl SippScratch {
     }
 }
 
+impl SippScratch {
+    /// Latest departures to the goal in a relaxed world where only the cells' *final*
+    /// closures count: a cell whose safe intervals end at step `e` (a higher robot parks
+    /// there from `e + 1` on) is usable up to `e`, and every earlier reservation is ignored.
+    /// `deadline[c]` is the latest step at which a robot on `c` can still get to the goal
+    /// that way; a search state on `c` later than that cannot lead to the goal in the real
+    /// world either, so pruning it is safe. A cell's deadline is the smaller of its own last free
+    /// step and one less than its best neighbour's.
+    fn compute_deadlines(
+        &mut self,
+        grid: &crate::map::Grid,
+        table: &super::ReservationTable,
+        goal: CellIndex,
+        blocked: impl Fn(CellIndex) -> bool,
+    ) {
+        let last_free = |c: CellIndex| -> i64 {
+            if blocked(c) {
+                return TOO_LATE;
+            }
+            match table.intervals(c).last() {
+                None => TOO_LATE,
+                Some(iv) if iv.is_unbounded() => NO_DEADLINE,
+                Some(iv) => iv.end as i64,
+            }
+        };
+        self.deadline.clear();
+        self.deadline.resize(grid.len(), TOO_LATE);
+        let at_goal = last_free(goal);
+        if at_goal == TOO_LATE {
+            return;
+        }
+        // Cells that stay free for ever and are joined to the goal through such cells have
+        // no deadline: a breadth-first sweep. Their other neighbours seed the finite part.
+        let mut queue = std::mem::take(&mut self.deadline_queue);
+        let mut buckets = std::mem::take(&mut self.deadline_buckets);
+        queue.clear();
+        buckets.iter_mut().for_each(Vec::clear);
+        let seed =
+            |deadline: &mut [i64], buckets: &mut Vec<Vec<CellIndex>>, c: CellIndex, d: i64| {
+                if d > deadline[c as usize] {
+                    deadline[c as usize] = d;
+                    let d = d as usize;
+                    if d >= buckets.len() {
+                        buckets.resize_with(d + 1, Vec::new);
+                    }
+                    buckets[d].push(c);
+                }
+            };
+        if at_goal == NO_DEADLINE {
+            self.deadline[goal as usize] = NO_DEADLINE;
+            queue.push(goal);
+        } else {
+            seed(&mut self.deadline, &mut buckets, goal, at_goal);
+        }
+        let mut head = 0;
+        while let Some(&cell) = queue.get(head) {
+            head += 1;
+            for n in grid.neighbours(cell) {
+                match last_free(n) {
+                    NO_DEADLINE if self.deadline[n as usize] != NO_DEADLINE => {
+                        self.deadline[n as usize] = NO_DEADLINE;
+                        queue.push(n);
+                    }
+                    NO_DEADLINE => {}
+                    d => seed(&mut self.deadline, &mut buckets, n, d),
+                }
+            }
+        }
+        // Finite deadlines only fall along the way out, so one sweep from the latest bucket
+        // down settles every cell (a Dijkstra whose queue is the bucket array).
+        for d in (0..buckets.len()).rev() {
+            let mut k = 0;
+            while k < buckets[d].len() {
+                let cell = buckets[d][k];
+                k += 1;
+                if self.deadline[cell as usize] != d as i64 {
+                    continue;
+                }
+                for n in grid.neighbours(cell) {
+                    let candidate = (d as i64 - 1).min(last_free(n));
+                    if candidate >= 0 {
+                        seed(&mut self.deadline, &mut buckets, n, candidate);
+                    }
+                }
+            }
+        }
+        self.deadline_queue = queue;
+        self.deadline_buckets = buckets;
+    }
+}
+
+/// After how many expansions per free cell a search computes deadlines: a search that finds
+/// its path expands a few states per step of it, one that is walled in expands every
+/// reachable (cell, safe interval) state, and deadlines cut that short.
+const DEADLINE_AFTER_EXPANSIONS_PER_CELL: f64 = 0.25;
+
 pub fn sipp(problem: &SearchProblem) -> SearchOutcome {
     sipp_with(problem, &mut SippScratch::default())
 }
@@ -85,6 +273,19 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
     if h_start == UNREACHABLE {
         return SearchOutcome::none(expansions);
     }
+    // The robot can only finish in the goal's last safe interval, and only if nothing ever
+    // closes it; its start bounds every arrival from below. That makes
+    // `max(t + h, goal_ready)` an admissible and consistent estimate of the final arrival,
+    // which keeps a search whose goal is passed late by a higher robot from expanding all of
+    // space-time below that step.
+    let Some(goal_ready) = table
+        .intervals(goal)
+        .last()
+        .filter(|iv| iv.is_unbounded())
+        .map(|iv| iv.start)
+    else {
+        return SearchOutcome::none(expansions);
+    };
 
     let mut nodes: Vec<Node> = vec![Node {
         cell: start,
@@ -94,13 +295,20 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
     }];
     scratch.begin(grid.len());
     *scratch.slot(start, start_interval, table.intervals(start).len()) = 0;
-    // Ordered by f, then deeper first (larger g), then first pushed (node indices grow with
-    // every push), packed into one integer compare.
-    let order_key = |f: u32, g: u32| ((f as u64) << 32) | (u32::MAX - g) as u64;
-    let mut open: BinaryHeap<Reverse<(u64, u32)>> = BinaryHeap::new();
-    open.push(Reverse((order_key(h_start, 0), 0)));
+    // Ordered by f, then nearer the goal (smaller h: where f = t + h that is the deeper
+    // node, and on the plateau below `goal_ready` it leads towards the goal).
+    let f_of = |t: u32, h: u32| t.saturating_add(h).max(goal_ready);
+    let mut open = std::mem::take(&mut scratch.open);
+    open.reset(f_of(0, h_start));
+    open.push(f_of(0, h_start), h_start, 0);
 
-    while let Some(Reverse((_, index))) = open.pop() {
+    let deadline_after =
+        (grid.free_cell_count() as f64 * DEADLINE_AFTER_EXPANSIONS_PER_CELL) as u64;
+    let mut deadlines = false;
+    let outcome = loop {
+        let Some(index) = open.pop() else {
+            break SearchOutcome::none(expansions);
+        };
         let Node {
             cell,
             interval: interval_index,
@@ -113,8 +321,15 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
             continue; // a better arrival in this interval was expanded already
         }
         expansions += 1;
+        if !deadlines && expansions > deadline_after {
+            scratch.compute_deadlines(grid, table, goal, blocked);
+            deadlines = true;
+        }
+        if deadlines && arrival as i64 > scratch.deadline[cell as usize] {
+            continue;
+        }
         if cell == goal && interval.is_unbounded() {
-            return SearchOutcome {
+            break SearchOutcome {
                 path: Some(reconstruct(&nodes, index)),
                 expansions,
             };
@@ -145,6 +360,9 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
                 if t - 1 == interval.end && table.is_swap_blocked(cell, next, t - 1) {
                     continue;
                 }
+                if deadlines && t as i64 > scratch.deadline[next as usize] {
+                    continue;
+                }
                 let slot = scratch.slot(next, j, list.len());
                 if *slot <= t {
                     continue;
@@ -156,14 +374,12 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
                     arrival: t,
                     parent: index,
                 });
-                open.push(Reverse((
-                    order_key(t.saturating_add(h), t),
-                    (nodes.len() - 1) as u32,
-                )));
+                open.push(f_of(t, h), h, (nodes.len() - 1) as u32);
             }
         }
-    }
-    SearchOutcome::none(expansions)
+    };
+    scratch.open = open;
+    outcome
 }
 
 /// One cell per step from 0 to the arrival of `last`: the robot waits in each cell until the

@@ -39,8 +39,8 @@ use std::collections::{BTreeMap, HashMap};
 use crate::control::{Pose, WheelSpeeds};
 use crate::map::{Cell, CellIndex, Grid, Scenario, Task};
 use crate::plan::{
-    next_round, plan_robot, reservations_for, rpp_avoid, Instance, PlanSettings, ReservationTable,
-    Round, Workspace,
+    next_round, plan_robot, replan_robot, reservations_for, rpp_avoid, Instance, PlanSettings,
+    ReservationTable, Round, Workspace,
 };
 use crate::protocol::{Phase, ReceivedPath, ReceivedStatus, Stamp};
 
@@ -782,12 +782,20 @@ impl Agent {
             };
             let table = reservations_for(&instance, &self.settings, round, reserved);
             let avoid = rpp_avoid(&instance, &self.settings, round, self.me);
-            let outcome = plan_robot(
+            // As in `plan_in_order`: a repair round keeps the round before's path when it
+            // still fits.
+            let previous = (epoch > 0)
+                .then(|| self.path_of(self.me, Stamp::new(stamp.generation, epoch - 1)))
+                .flatten()
+                .filter(|p| !p.no_path)
+                .map(|p| p.cells.clone());
+            let outcome = replan_robot(
                 &instance,
                 &self.settings,
                 &table,
                 avoid.as_deref(),
                 self.me,
+                previous.as_deref(),
                 &mut self.workspace,
             );
             match outcome.path {
