@@ -23,7 +23,8 @@ pub use astar::space_time_astar;
 pub use check::{check_solution, Violation};
 pub use prioritized::{
     goal_traffic_order, next_round, plan, plan_in_order, plan_robot, replan_robot,
-    reservations_for, rpp_avoid, Instance, OrderOutcome, Round, Solution, DEFAULT_PROMOTIONS,
+    reservations_for, reserve_outcome, rpp_avoid, Instance, OrderOutcome, Round, Solution,
+    DEFAULT_PROMOTIONS,
 };
 pub use reservations::{Interval, ReservationTable, FOREVER};
 pub use sipp::{sipp, sipp_with, SippScratch};

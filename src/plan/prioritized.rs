@@ -124,7 +124,10 @@ pub fn reservations_for<'p>(
     table
 }
 
-fn reserve_outcome(
+/// Reserves one robot above in `table`, as [`reservations_for`] does: its path, or its start
+/// for ever when it found none. Reservations are sets, so the order in which robots are
+/// reserved does not change the table: a robot process adds each path as it arrives.
+pub fn reserve_outcome(
     table: &mut ReservationTable,
     instance: &Instance,
     robot: usize,

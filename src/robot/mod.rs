@@ -39,8 +39,8 @@ use std::collections::{BTreeMap, HashMap};
 use crate::control::{Pose, WheelSpeeds};
 use crate::map::{Cell, CellIndex, Grid, Scenario, Task};
 use crate::plan::{
-    next_round, plan_robot, replan_robot, reservations_for, rpp_avoid, Instance, PlanSettings,
-    ReservationTable, Round, Workspace,
+    next_round, plan_robot, replan_robot, reservations_for, reserve_outcome, rpp_avoid, Instance,
+    PlanSettings, ReservationTable, Round, Workspace,
 };
 use crate::protocol::{Phase, ReceivedPath, ReceivedStatus, Stamp};
 
@@ -256,6 +256,19 @@ pub struct Agent {
     /// This robot's own rejoin, published and awaiting the simulator's word: the path, the
     /// plan it joins, its t0 and the rejoin count it was planned with.
     my_rejoin: Option<(Vec<CellIndex>, Vec<Vec<CellIndex>>, f64, u32)>,
+    /// The table this robot will plan the current stamp against, with the robots above it
+    /// reserved so far.
+    partial_table: Option<PartialTable>,
+    /// Whether the process has run its warm-up search (see `plan_if_ready`).
+    warmed_up: bool,
+}
+
+/// A reservation table under construction for one stamp.
+struct PartialTable {
+    stamp: Stamp,
+    table: ReservationTable,
+    /// Per robot: its path (or start) of `stamp` is in the table.
+    reserved: Vec<bool>,
 }
 
 impl Agent {
@@ -315,6 +328,8 @@ impl Agent {
             next_rejoin_s: f64::NEG_INFINITY,
             pending_rejoins: Vec::new(),
             my_rejoin: None,
+            partial_table: None,
+            warmed_up: false,
         })
     }
 
@@ -763,16 +778,6 @@ impl Agent {
         } else {
             let above = &round.order[..my_rank];
             let keep = round.keep_before;
-            let mut reserved = Vec::with_capacity(above.len());
-            for (rank, &a) in above.iter().enumerate() {
-                // Mirrors `plan_in_order`: kept robots are reserved as they are (a stuck one
-                // as its start); of the rest, stuck robots are already static in the table.
-                if rank >= keep && round.stuck[a] {
-                    continue;
-                }
-                let p = self.path_of(a, stamp)?;
-                reserved.push((a, (!p.no_path).then_some(p.cells.as_slice())));
-            }
             let tasks = self.gen.tasks.as_deref().unwrap_or(&self.base_tasks);
             let instance = Instance {
                 grid: &self.grid,
@@ -780,19 +785,65 @@ impl Agent {
                 obstacles: &self.gen.obstacles,
                 frozen: &self.gen.frozen,
             };
-            let table = reservations_for(&instance, &self.settings, round, reserved);
+            // The table grows as the paths above arrive, so that when the last one comes in
+            // only that one is still to reserve: the planning chain then costs each robot
+            // its search, as in `plan_in_order`, not a rebuild from every path above it.
+            let partial = match &mut self.partial_table {
+                Some(p) if p.stamp == stamp => p,
+                slot => slot.insert(PartialTable {
+                    stamp,
+                    table: reservations_for(&instance, &self.settings, round, []),
+                    reserved: vec![false; self.paths.len()],
+                }),
+            };
+            let mut complete = true;
+            for (rank, &a) in above.iter().enumerate() {
+                // Mirrors `plan_in_order`: kept robots are reserved as they are (a stuck one
+                // as its start); of the rest, stuck robots are already static in the table.
+                if (rank >= keep && round.stuck[a]) || partial.reserved[a] {
+                    continue;
+                }
+                match self.paths[a].get(&stamp) {
+                    Some(p) => {
+                        let cells = (!p.no_path).then_some(p.cells.as_slice());
+                        reserve_outcome(&mut partial.table, &instance, a, cells);
+                        partial.reserved[a] = true;
+                    }
+                    None => complete = false,
+                }
+            }
+            if !complete {
+                if !self.warmed_up {
+                    // While the robots above plan: this robot's distance table, and one search
+                    // against what is reserved so far (its result unused), so that its turn
+                    // in the chain is the search alone, not a fresh process's first page
+                    // faults and allocations.
+                    self.warmed_up = true;
+                    let avoid = rpp_avoid(&instance, &self.settings, round, self.me);
+                    plan_robot(
+                        &instance,
+                        &self.settings,
+                        &partial.table,
+                        avoid.as_deref(),
+                        self.me,
+                        &mut self.workspace,
+                    );
+                }
+                return None;
+            }
+            let table = &partial.table;
             let avoid = rpp_avoid(&instance, &self.settings, round, self.me);
             // As in `plan_in_order`: a repair round keeps the round before's path when it
             // still fits.
             let previous = (epoch > 0)
-                .then(|| self.path_of(self.me, Stamp::new(stamp.generation, epoch - 1)))
+                .then(|| self.paths[self.me].get(&Stamp::new(stamp.generation, epoch - 1)))
                 .flatten()
                 .filter(|p| !p.no_path)
                 .map(|p| p.cells.clone());
             let outcome = replan_robot(
                 &instance,
                 &self.settings,
-                &table,
+                table,
                 avoid.as_deref(),
                 self.me,
                 previous.as_deref(),

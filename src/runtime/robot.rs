@@ -291,7 +291,9 @@ fn drive(
                 }
                 return Ok(Flow::Continue);
             }
+            let stepped = Instant::now();
             let actions = agent.step(now_s, pose);
+            let step_us = stepped.elapsed().as_micros() as u64;
             if let Some(p) = &actions.publish {
                 let cells: Vec<WireCell> = p
                     .cells
@@ -326,6 +328,7 @@ fn drive(
                     epoch = p.stamp.epoch,
                     cells = cells.len(),
                     no_path = p.no_path,
+                    planning_us = step_us,
                     "published a path"
                 );
             }
