@@ -26,7 +26,9 @@ for n in "${@:-32 128 256}"; do
         echo "name = \"bench-$n\""
         echo "[map]"
         echo "file = \"$map\""
-        tail -n +2 "$scen" | head -n "$n" | awk -F'\t' '{ printf "[[robots]]\nstart = [%d, %d]\ngoal = [%d, %d]\n", $5, $6, $7, $8 }'
+        # sed, not tail | head: with pipefail, head closing the pipe early (SIGPIPE in tail)
+        # would end the script without a word.
+        sed -n "2,$((n + 1))p" "$scen" | awk -F'\t' '{ printf "[[robots]]\nstart = [%d, %d]\ngoal = [%d, %d]\n", $5, $6, $7, $8 }'
     } > "$config"
     plan_ms=$("$bin/fleet" plan --map "$map" --scen "$scen" --agents "$n" --out "$work/plan.json" >/dev/null; \
         sed -n 's/.*"planning_ms": *\([0-9.]*\).*/\1/p' "$work/plan.json" | head -1)

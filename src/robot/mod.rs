@@ -1304,6 +1304,31 @@ goal = [7, 1]
         assert_eq!(run_protocol(&s, settings), expected);
     }
 
+    /// Many repair rounds, in which most robots keep the path of the round before and each
+    /// process builds its table path by path: still exactly `plan_in_order`.
+    #[test]
+    fn repair_rounds_on_a_dense_benchmark_instance_match_plan_in_order() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/benchmarks");
+        let map = root.join("maps/random-32-32-10.map");
+        let grid = crate::map::read_map(&map).expect("../shared/benchmarks is beside the repo");
+        let scen = root.join("scen/random-32-32-10-random-1.scen");
+        let tasks = crate::map::read_scen(&scen, &grid, Some(330)).unwrap();
+        let mut text = format!("[map]\nfile = {:?}\n", map.display().to_string());
+        for t in &tasks {
+            text.push_str(&format!(
+                "[[robots]]\nstart = [{}, {}]\ngoal = [{}, {}]\n",
+                t.start.x, t.start.y, t.goal.x, t.goal.y
+            ));
+        }
+        let s = parse_scenario(&text, "dense.toml", std::path::Path::new(".")).unwrap();
+        let settings = PlanSettings::default();
+        let instance = Instance::new(&s.grid, &tasks);
+        let order: Vec<usize> = (0..tasks.len()).collect();
+        let rounds = plan_in_order(&instance, &order, &settings, &mut Workspace::new()).rounds;
+        assert!(rounds >= 3, "only {rounds} rounds: pick a denser instance");
+        assert_eq!(run_protocol(&s, settings), reference(&s, settings));
+    }
+
     #[test]
     fn rpp_and_priorities_from_the_file_are_honoured() {
         let text = crate::map::DEFAULT_SCENARIO_TOML

@@ -23,6 +23,9 @@ const HEARTBEAT: Duration = Duration::from_millis(100);
 const SIM_SILENCE: Duration = Duration::from_secs(1);
 /// A silent simulator whose node still lives (a loaded machine) is given this long.
 const SIM_SILENCE_ALIVE: Duration = Duration::from_secs(15);
+/// How long a robot waits before listing the nodes again once it found a silent simulator's
+/// node alive.
+const SIM_RECHECK: Duration = Duration::from_secs(3);
 /// A process that finds another one driving its robot's body gives up after this long (the
 /// simulator may still be finding out that the other one died).
 const OWNER_CONFLICT_PATIENCE: Duration = Duration::from_secs(3);
@@ -352,8 +355,11 @@ fn drive(
             }
             if let Some(t) = last_world_wall.filter(|t| t.elapsed() > SIM_SILENCE) {
                 // Gone for sure when its node is; a live but silent one gets longer.
-                let check_due =
-                    last_sim_check.is_none_or(|c: Instant| c.elapsed() > SIM_SILENCE / 4);
+                // Listing the nodes costs tens of ms with hundreds of them; once the simulator
+                // was found alive, look again only now and then, or a slow simulator (long
+                // passes with hundreds of robots) makes every robot list nodes four times a
+                // second, which saturates the machine and slows the simulator further.
+                let check_due = last_sim_check.is_none_or(|c: Instant| c.elapsed() > SIM_RECHECK);
                 if check_due {
                     last_sim_check = Some(Instant::now());
                     sim_alive = bus.node_census().alive.iter().any(|name| name == "sim");

@@ -273,6 +273,11 @@ fn simulate(
         Some(interval),
         interval.min(HOLD_PUBLISH),
         |_wake| -> Result<Flow, RuntimeError> {
+            // Silence is measured up to the moment this pass began to receive: with hundreds
+            // of robots the simulator's first passes (connecting to every publisher) take
+            // seconds, and a robot heard at the start of such a pass is not silent at its end.
+            let heard_by = Instant::now();
+            let silence = |t: &Tracked| t.last_heard.map(|h| heard_by.saturating_duration_since(h));
             world_out.update_connections()?;
             let mut publish_now = false;
             let generation = live.generation;
@@ -401,9 +406,10 @@ fn simulate(
 
             // Who is lost: a dead process (iceoryx2 keeps its node until it is cleaned up),
             // or one silent past the failure timeout.
-            let suspect = live.robots.iter().any(|t| {
-                t.owner != 0 && !t.lost && t.last_heard.is_some_and(|h| h.elapsed() > SUSPECT_AFTER)
-            });
+            let suspect = live
+                .robots
+                .iter()
+                .any(|t| t.owner != 0 && !t.lost && silence(t).is_some_and(|d| d > SUSPECT_AFTER));
             // Once the run is over the robots leave; that is no loss.
             let over = over_since.is_some();
             if !over
@@ -416,8 +422,8 @@ fn simulate(
                     census.alive.iter().map(String::as_str).collect();
                 for r in 0..n {
                     let t = &live.robots[r];
-                    let suspect = t.last_heard.is_some_and(|h| h.elapsed() > SUSPECT_AFTER)
-                        || t.newcomer.is_some();
+                    let suspect =
+                        silence(t).is_some_and(|d| d > SUSPECT_AFTER) || t.newcomer.is_some();
                     if t.owner == 0 || t.lost || !suspect {
                         continue;
                     }
@@ -434,10 +440,19 @@ fn simulate(
                     }
                 }
             }
+            // Until every robot has its first plan, silence alone is not a loss before the
+            // start-up grace: hundreds of processes still connecting to each other on a few
+            // cores go quiet for seconds. A process that dies then is still found at once
+            // (its node), only a hung one takes longer.
+            let silence_limit = if running {
+                options.failure_timeout
+            } else {
+                options.failure_timeout.max(startup_grace)
+            };
             for r in 0..n {
                 let t = &live.robots[r];
-                let silent = t.last_heard.map_or(Duration::ZERO, |h| h.elapsed());
-                if !over && t.owner != 0 && !t.lost && silent > options.failure_timeout {
+                let silent = silence(t).unwrap_or(Duration::ZERO);
+                if !over && t.owner != 0 && !t.lost && silent > silence_limit {
                     let why = format!("silent for {:.1} s", silent.as_secs_f64());
                     live.declare_lost(r, &mut world, &why);
                 }
