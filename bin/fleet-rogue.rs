@@ -201,26 +201,32 @@ fn attack(args: &Args) -> Result<usize, String> {
     };
     let deadline = Instant::now() + Duration::from_secs_f64(args.seconds.max(0.0));
     let mut sent = 0;
+    // One attack of each kind per cycle, in turn: a burst of several messages on one service
+    // would overflow the receivers' small queues (they keep the newest), so which attacks
+    // they saw would depend on the scheduler.
+    let mut cycle = 0usize;
     while Instant::now() < deadline {
-        for (h, cells) in &path_attacks {
-            // The bus itself refuses slices longer than the limit; everything else goes out.
-            if paths.send_slice(*h, cells).is_ok() {
-                sent += 1;
-            }
-        }
-        for s in &status_attacks {
-            sent += usize::from(status.send(*s).is_ok());
-        }
-        for w in &wheel_attacks {
-            sent += usize::from(wheels.send(*w).is_ok());
-        }
-        sent += usize::from(world.send_slice(fake_world, &lost_everyone).is_ok());
-        sent += usize::from(world.send_slice(fake_world, &nan_world).is_ok());
+        let (h, cells) = &path_attacks[cycle % path_attacks.len()];
+        // The bus itself refuses slices longer than the limit; everything else goes out.
+        sent += usize::from(paths.send_slice(*h, cells).is_ok());
         sent += usize::from(
-            world
-                .send_slice(short_world, &lost_everyone[..n.saturating_sub(1)])
+            status
+                .send(status_attacks[cycle % status_attacks.len()])
                 .is_ok(),
         );
+        sent += usize::from(
+            wheels
+                .send(wheel_attacks[cycle % wheel_attacks.len()])
+                .is_ok(),
+        );
+        sent += usize::from(match cycle % 3 {
+            0 => world.send_slice(fake_world, &lost_everyone).is_ok(),
+            1 => world.send_slice(fake_world, &nan_world).is_ok(),
+            _ => world
+                .send_slice(short_world, &lost_everyone[..n.saturating_sub(1)])
+                .is_ok(),
+        });
+        cycle += 1;
         let _ = paths.update_connections();
         let _ = world.update_connections();
         std::thread::sleep(Duration::from_millis(50));

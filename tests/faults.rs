@@ -467,7 +467,7 @@ fn a_rogue_publisher_is_rejected_by_every_receiver() {
     let rogue = Command::new(FLEET_ROGUE)
         .args(["--run", &run.name, "--config"])
         .arg(&config)
-        .args(["--seconds", "3"])
+        .args(["--seconds", "4"])
         .env("FLEET_RUN_DIR", &run.base)
         .output()
         .unwrap();
