@@ -553,28 +553,23 @@ mod tests {
         let mut table = ReservationTable::new(&g, settings.separation);
         // A detour-free path with a wait: still admitted, so kept as it is, unsearched.
         let previous = [0, 0, 1, 2, 3, 4];
-        let kept = replan_robot(
-            &instance,
-            &settings,
-            &table,
-            None,
-            0,
-            Some(&previous),
-            &mut workspace,
-        );
+        let mut replan = |table: &ReservationTable| {
+            replan_robot(
+                &instance,
+                &settings,
+                table,
+                None,
+                0,
+                Some(&previous),
+                &mut workspace,
+            )
+        };
+        let kept = replan(&table);
         assert_eq!(kept.path.as_deref(), Some(&previous[..]));
         assert_eq!(kept.expansions, 0);
         // Once a higher robot stands on (2, 0) at step 3, it is searched again.
         table.reserve_path(&[2, 2, 2, 2, 3]);
-        let again = replan_robot(
-            &instance,
-            &settings,
-            &table,
-            None,
-            0,
-            Some(&previous),
-            &mut workspace,
-        );
+        let again = replan(&table);
         assert!(again.expansions > 0);
         assert_ne!(again.path.as_deref(), Some(&previous[..]));
     }
