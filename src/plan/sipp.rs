@@ -103,12 +103,11 @@ impl BucketQueue {
             let Some(bucket) = self.later.get_mut(self.current) else {
                 return None;
             };
-            let bucket = std::mem::take(bucket);
+            let mut bucket = std::mem::take(bucket);
             for &(h, node) in &bucket {
                 self.push_current(h as usize, node);
             }
             // Hand the allocation back for the next search.
-            let mut bucket = bucket;
             bucket.clear();
             self.later[self.current] = bucket;
         }
@@ -153,9 +152,7 @@ impl SippScratch {
         }
         &mut self.best[self.base[c] as usize + interval]
     }
-}
 
-impl SippScratch {
     /// Latest departures to the goal in a relaxed world where only the cells' *final*
     /// closures count: a cell whose safe intervals end at step `e` (a higher robot parks
     /// there from `e + 1` on) is usable up to `e`, and every earlier reservation is ignored.
