@@ -458,6 +458,7 @@ fn bad_flags_exit_2() {
         vec!["plan", "configs/maze1.toml", "--order", "shortest"],
         vec!["plan", "configs/maze1.toml", "--promotions", "-1"],
         vec!["plan", "configs/maze1.toml", "--promotions", "300"],
+        vec!["plan", "configs/maze1.toml", "--method", "cbs"],
         vec!["validate", "configs/maze1.toml"],
         vec!["validate", "a.map", "b.scen", "many", "s.json"],
     ] {
@@ -469,5 +470,80 @@ fn bad_flags_exit_2() {
             text(&out.stderr)
         );
         assert!(!text(&out.stderr).contains("panicked"));
+    }
+}
+
+#[test]
+fn lacam_solves_the_dense_warehouse_that_prioritized_planning_cannot() {
+    let dir = scratch("lacam-warehouse");
+    let b = benchmarks();
+    let map = b.join("maps/warehouse-10-20-10-2-1.map");
+    let scen = b.join("scen/warehouse-10-20-10-2-1-random-1.scen");
+    let out_file = dir.join("solution.json");
+    let out = run(fleet()
+        .arg("plan")
+        .arg("--map")
+        .arg(&map)
+        .arg("--scen")
+        .arg(&scen)
+        .args(["--agents", "1000", "--method", "lacam", "--out"])
+        .arg(&out_file));
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("solved 1000/1000"));
+    assert!(text(&out.stdout).contains("(lacam,"));
+    assert_valid(&[&map, &scen, Path::new("1000")], &out_file, &[]);
+    let file = json(&out_file);
+    assert_eq!(file["planner"], "lacam");
+    assert_eq!(file["unsolved"].as_array().unwrap().len(), 0);
+}
+
+#[test]
+fn lacam_keeps_a_walled_in_robot_on_its_start_and_exits_3() {
+    let dir = scratch("lacam-blocked");
+    let out_file = dir.join("blocked.json");
+    let out = run(fleet()
+        .args(["plan", "configs/blocked.toml", "--method", "lacam", "--out"])
+        .arg(&out_file)
+        .current_dir(repo(".")));
+    assert_eq!(out.status.code(), Some(3), "{}", text(&out.stderr));
+    assert_valid(&[&repo("configs/blocked.toml")], &out_file, &[]);
+    let file = json(&out_file);
+    let prioritized = plan_config("blocked", 3).1;
+    assert_eq!(file["unsolved"], prioritized["unsolved"]);
+}
+
+#[test]
+fn lacam_refuses_what_it_cannot_plan_with_exit_2() {
+    let dir = scratch("lacam-refuses");
+    let with_obstacle = dir.join("with-obstacle.toml");
+    std::fs::write(
+        &with_obstacle,
+        "[map]\nrows = \"\"\"\n....\n....\n\"\"\"\n[[robots]]\nstart = [0, 0]\ngoal = [3, 1]\n\
+         [[obstacles]]\nwaypoints = [[2, 0, 0]]\n",
+    )
+    .unwrap();
+    // The same file plans with the prioritized method.
+    let out = run(fleet().arg("plan").arg(&with_obstacle));
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let cases: [(Vec<&std::ffi::OsStr>, &str); 2] = [
+        (
+            vec![
+                "configs/maze1.toml".as_ref(),
+                "--separation".as_ref(),
+                "seed".as_ref(),
+            ],
+            "fleet: --method lacam plans with --separation vertex-edge only",
+        ),
+        (vec![with_obstacle.as_os_str()], "scripted obstacles"),
+    ];
+    for (args, expected) in cases {
+        let out = run(fleet()
+            .args(["plan", "--method", "lacam"])
+            .args(&args)
+            .current_dir(repo(".")));
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = text(&out.stderr);
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(expected), "{err}");
     }
 }

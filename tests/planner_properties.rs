@@ -1,12 +1,13 @@
 //! Property tests of the planning core on random small maps: SIPP and space-time A* agree on
 //! every robot's cost, every prioritized plan passes the independent checker (both separation
 //! rules, with and without RPP, with restarts, in the given and the goal-traffic order, with
-//! any number of promotions), and planning is deterministic.
+//! any number of promotions), and planning is deterministic. LaCAM's plans pass the checker
+//! too, and it finds one whenever prioritized planning proves the instance solvable.
 
-use fleet::map::{Cell, DistanceTable, Grid, Task, UNREACHABLE};
+use fleet::map::{Cell, DistanceCache, DistanceTable, Grid, Task, UNREACHABLE};
 use fleet::plan::{
-    check_solution, goal_traffic_order, plan, plan_robot, reservations_for, Instance, PlanSettings,
-    Planner, Round, Separation, Workspace,
+    check_solution, goal_traffic_order, lacam_solution, plan, plan_robot, reservations_for,
+    Instance, PlanSettings, Planner, Round, Separation, Workspace,
 };
 use proptest::prelude::*;
 
@@ -156,5 +157,37 @@ proptest! {
     fn planning_is_deterministic((grid, tasks) in instance_strategy(8), restarts in 0u32..4) {
         let s = PlanSettings { restarts, seed: 3, ..PlanSettings::default() };
         prop_assert_eq!(run(&grid, &tasks, &s), run(&grid, &tasks, &s));
+    }
+
+    #[test]
+    fn lacam_plans_pass_the_checker_and_exist_whenever_prioritized_planning_solves_all(
+        (grid, tasks) in instance_strategy(10),
+        seed in 0u64..4,
+    ) {
+        let given: Vec<usize> = (0..tasks.len()).collect();
+        let lacam = lacam_solution(
+            &grid, &tasks, &given, &mut DistanceCache::new(), seed, &mut || true,
+        );
+        let prioritized = run_ordered(
+            &grid, &tasks, &PlanSettings { restarts: 2, ..PlanSettings::default() }, false,
+        );
+        if prioritized.solved.iter().all(|s| *s) {
+            prop_assert!(lacam.is_some(), "LaCAM is complete, and {:?} has a solution", tasks);
+        }
+        if let Some(solution) = lacam {
+            let paths = cells_of(&grid, &solution.paths);
+            let violations = check_solution(
+                &grid, &tasks, &paths, &solution.solved, Separation::VertexEdge,
+            );
+            prop_assert!(violations.is_empty(), "{:?} on {:?}", violations, tasks);
+            for (i, solved) in solution.solved.iter().enumerate() {
+                let reachable = DistanceTable::new(&grid, grid.index(tasks[i].goal))
+                    .get(grid.index(tasks[i].start)) != UNREACHABLE;
+                // Robots whose goal is walled off stay on their start; a robot whose way only
+                // such a robot blocks may stay too.
+                prop_assert!(*solved || paths[i] == vec![tasks[i].start]);
+                prop_assert!(!*solved || reachable);
+            }
+        }
     }
 }

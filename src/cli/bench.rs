@@ -9,7 +9,7 @@ use clap::Args;
 
 use crate::plan::{PlanSettings, Planner, Separation};
 
-use super::plan::{plan_loaded, OrderArg};
+use super::plan::{plan_loaded, MethodArg, OrderArg};
 use super::validate::validate;
 use super::{CliError, LoadedInstance, EXIT_FAILURE, EXIT_OK};
 
@@ -31,6 +31,7 @@ struct Case {
     agents: usize,
     settings: PlanSettings,
     order: OrderArg,
+    method: MethodArg,
     time_limit: Option<Duration>,
     /// What the README promises for this case.
     target: &'static str,
@@ -65,11 +66,16 @@ fn cases() -> Vec<Case> {
         agents,
         settings,
         order: OrderArg::Given,
+        method: MethodArg::Prioritized,
         time_limit: time_limit.map(Duration::from_secs_f64),
         target,
     };
     let by_traffic = |case: Case| Case {
         order: OrderArg::GoalTraffic,
+        ..case
+    };
+    let by_lacam = |case: Case| Case {
+        method: MethodArg::Lacam,
         ..case
     };
     vec![
@@ -92,6 +98,7 @@ fn cases() -> Vec<Case> {
             ">= 390 solved, < 100 ms",
         )),
         by_traffic(c("random-32-32-10", 400, ordered, None, "400 solved")),
+        by_lacam(c("random-32-32-10", 400, default, None, "400 solved")),
         by_traffic(c(
             "random-32-32-10",
             400,
@@ -120,7 +127,15 @@ fn cases() -> Vec<Case> {
             None,
             "all solved, < 2 s",
         )),
+        by_lacam(c(
+            "warehouse-10-20-10-2-1",
+            1000,
+            default,
+            None,
+            "all solved, < 2 s",
+        )),
         c("den520d", 1000, default, None, "< 3 s"),
+        by_lacam(c("den520d", 1000, default, None, "< 3 s")),
     ]
 }
 
@@ -128,7 +143,7 @@ pub fn run(args: &BenchArgs) -> Result<u8, CliError> {
     if args.repeat == 0 {
         return Err(CliError::Usage("--repeat must be at least 1".to_string()));
     }
-    println!("| instance | N | planner | solved | SOC/LB | makespan | time (median) | expansions/agent | valid | target |");
+    println!("| instance | N | planner | solved | SOC/LB | makespan | time (median) | expansions/agent (LaCAM: configurations) | valid | target |");
     println!("|---|---|---|---|---|---|---|---|---|---|");
     let mut all_valid = true;
     for case in cases() {
@@ -136,7 +151,10 @@ pub fn run(args: &BenchArgs) -> Result<u8, CliError> {
             "{} {} {}{}{}",
             case.map,
             case.agents,
-            case.settings.planner.name(),
+            match case.method {
+                MethodArg::Prioritized => case.settings.planner.name(),
+                MethodArg::Lacam => "lacam",
+            },
             if case.order == OrderArg::GoalTraffic {
                 " goal-traffic"
             } else {
@@ -163,7 +181,13 @@ pub fn run(args: &BenchArgs) -> Result<u8, CliError> {
         let mut times = Vec::new();
         let mut last = None;
         for _ in 0..args.repeat {
-            let planned = plan_loaded(&loaded, &case.settings, case.order, case.time_limit);
+            let planned = plan_loaded(
+                &loaded,
+                &case.settings,
+                case.order,
+                case.method,
+                case.time_limit,
+            );
             times.push(planned.elapsed);
             last = Some(planned);
         }
@@ -172,7 +196,7 @@ pub fn run(args: &BenchArgs) -> Result<u8, CliError> {
         let median = times[times.len() / 2];
         let problems = validate(&loaded, &planned.file, case.settings.separation);
         all_valid &= problems.is_empty();
-        let mut flags = case.settings.planner.name().to_string();
+        let mut flags = planned.planner.to_string();
         if case.settings.separation == Separation::Seed {
             flags.push_str(", seed");
         }
@@ -189,8 +213,15 @@ pub fn run(args: &BenchArgs) -> Result<u8, CliError> {
             flags.push_str(&format!(", {} orders", planned.solution.orders_tried));
         }
         let ratio = planned.file.soc as f64 / planned.solved_lb.max(1) as f64;
+        let work = match planned.planner {
+            "lacam" => planned.solution.expansions.to_string(),
+            _ => format!(
+                "{:.0}",
+                planned.solution.expansions as f64 / case.agents as f64
+            ),
+        };
         println!(
-            "| {}-random-1 | {} | {} | {}/{} | {:.3} | {} | {} | {:.0} | {} | {} |",
+            "| {}-random-1 | {} | {} | {}/{} | {:.3} | {} | {} | {} | {} | {} |",
             case.map,
             case.agents,
             flags,
@@ -199,7 +230,7 @@ pub fn run(args: &BenchArgs) -> Result<u8, CliError> {
             ratio,
             planned.file.makespan,
             format_duration(median),
-            planned.solution.expansions as f64 / case.agents as f64,
+            work,
             if problems.is_empty() { "yes" } else { "NO" },
             case.target,
         );

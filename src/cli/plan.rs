@@ -41,6 +41,18 @@ pub enum OrderArg {
     GoalTraffic,
 }
 
+/// How `fleet plan` solves the whole instance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MethodArg {
+    /// Prioritized planning: each robot in turn, around the paths of the robots above it
+    /// (what the robot processes do).
+    Prioritized,
+    /// LaCAM: all robots one step at a time, complete, for instances prioritized planning
+    /// leaves unsolved; longer paths. Vertex-edge separation, no scripted obstacles. Should
+    /// it give up, the prioritized plan is returned.
+    Lacam,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum FormatArg {
     /// fleet's solution JSON (DESIGN.md).
@@ -124,6 +136,8 @@ pub struct PlanArgs {
     /// The priority order to plan in (restarts start from it).
     #[arg(long, value_enum, default_value = "given")]
     pub order: OrderArg,
+    #[arg(long, value_enum, default_value = "prioritized")]
+    pub method: MethodArg,
     #[command(flatten)]
     pub planning: PlanningArgs,
 }
@@ -135,6 +149,8 @@ pub struct Planned {
     pub solved_lb: u64,
     pub file: SolutionFile,
     pub elapsed: Duration,
+    /// What made the paths: the single-robot planner's name, or "lacam".
+    pub planner: &'static str,
 }
 
 /// Plans a loaded instance: the core of `fleet plan`, also used by `fleet bench`.
@@ -142,6 +158,7 @@ pub fn plan_loaded(
     loaded: &LoadedInstance,
     settings: &PlanSettings,
     order: OrderArg,
+    method: MethodArg,
     time_limit: Option<Duration>,
 ) -> Planned {
     let instance = Instance {
@@ -163,16 +180,33 @@ pub fn plan_loaded(
             &mut workspace.distances,
         ),
     };
-    let solution = plan::plan(
-        &instance,
-        settings,
-        &initial_order,
-        &mut workspace,
-        &mut keep_going,
-    );
+    let by_lacam = match method {
+        MethodArg::Prioritized => None,
+        MethodArg::Lacam => plan::lacam_solution(
+            &loaded.grid,
+            &loaded.tasks,
+            &initial_order,
+            &mut workspace.distances,
+            settings.seed,
+            &mut keep_going,
+        ),
+    };
+    let planner = match by_lacam {
+        Some(_) => "lacam",
+        None => settings.planner.name(),
+    };
+    let solution = by_lacam.unwrap_or_else(|| {
+        plan::plan(
+            &instance,
+            settings,
+            &initial_order,
+            &mut workspace,
+            &mut keep_going,
+        )
+    });
     let bounds = plan::lower_bounds(&loaded.grid, &loaded.tasks, &mut workspace.distances);
     let elapsed = started.elapsed();
-    let file = SolutionFile::new(
+    let mut file = SolutionFile::new(
         loaded.source.clone(),
         &loaded.grid,
         &loaded.tasks,
@@ -181,6 +215,7 @@ pub fn plan_loaded(
         &bounds,
         elapsed.as_secs_f64() * 1e3,
     );
+    file.planner = planner.to_string();
     let solved_lb = solution
         .solved
         .iter()
@@ -193,6 +228,7 @@ pub fn plan_loaded(
         solved_lb,
         file,
         elapsed,
+        planner,
     }
 }
 
@@ -213,7 +249,7 @@ pub fn summary_line(planned: &Planned, settings: &PlanSettings) -> String {
         ratio,
         file.makespan,
         file.planning_ms,
-        settings.planner.name(),
+        planned.planner,
         settings.separation.name(),
         if settings.rpp { ", rpp" } else { "" },
         file.orders_tried,
@@ -229,7 +265,27 @@ pub fn run(args: &PlanArgs) -> Result<u8, CliError> {
         args.agents,
     )?;
     let settings = args.planning.settings();
-    let planned = plan_loaded(&loaded, &settings, args.order, args.planning.time_limit()?);
+    if args.method == MethodArg::Lacam {
+        if settings.separation != Separation::VertexEdge {
+            return Err(CliError::Usage(
+                "--method lacam plans with --separation vertex-edge only".to_string(),
+            ));
+        }
+        if !loaded.obstacles.is_empty() {
+            return Err(CliError::Usage(format!(
+                "--method lacam cannot plan around scripted obstacles, and {} has {} of them",
+                loaded.source.map,
+                loaded.obstacles.len()
+            )));
+        }
+    }
+    let planned = plan_loaded(
+        &loaded,
+        &settings,
+        args.order,
+        args.method,
+        args.planning.time_limit()?,
+    );
     if let Some(out) = &args.out {
         let text = match args.format {
             FormatArg::Json => planned.file.to_json(),

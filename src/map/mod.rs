@@ -13,7 +13,7 @@ mod movingai;
 mod scenario;
 
 pub use distance::{DistanceCache, DistanceTable, UNREACHABLE};
-pub use grid::{Cell, CellIndex, Grid};
+pub use grid::{Cell, CellIndex, Grid, NO_CELL};
 #[cfg(test)]
 pub(crate) use movingai::test_grid;
 pub use movingai::{parse_map, parse_scen, read_map, read_scen};

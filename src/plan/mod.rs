@@ -8,6 +8,7 @@
 
 mod astar;
 pub mod check;
+mod lacam;
 mod prioritized;
 mod reservations;
 mod rng;
@@ -21,6 +22,7 @@ use crate::map::{CellIndex, DistanceCache, DistanceTable, Grid, Task, UNREACHABL
 
 pub use astar::space_time_astar;
 pub use check::{check_solution, Violation};
+pub use lacam::{lacam, lacam_solution, LacamOutcome, LacamRobot, LACAM_MAX_STORED};
 pub use prioritized::{
     goal_traffic_order, next_round, plan, plan_in_order, plan_robot, replan_robot,
     reservations_for, reserve_outcome, rpp_avoid, Instance, OrderOutcome, Round, Solution,
