@@ -578,6 +578,16 @@ where
     pub fn listener(&self) -> &Listener<S> {
         &self.listener
     }
+
+    /// Connects to publishers that joined since the last call, mapping their data segments,
+    /// without taking anything off the queue. Receiving does it too; a process that leaves
+    /// its samples queued for a while calls it so that the connecting (hundreds of shared
+    /// memory opens with hundreds of robots) is not all left to the moment it drains.
+    pub fn update_connections(&self) -> Result<(), BusError> {
+        self.subscriber
+            .update_connections()
+            .map_err(|e| self.receive_error(e))
+    }
 }
 
 impl<S, T> Inlet<S, T, ()>

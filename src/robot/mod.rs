@@ -182,6 +182,21 @@ fn obstacles_from(obstacles: &[Vec<CellIndex>], offset: usize) -> Vec<Vec<CellIn
 }
 
 /// The cell whose square holds a body's centre, if it is on the map.
+/// One search whose result is unused, against what is reserved so far: it computes the
+/// robot's distance table and touches the search's memory, so that its turn in the planning
+/// chain is the search alone, not a fresh process's first page faults and allocations.
+fn warm_up(
+    instance: &Instance,
+    settings: &PlanSettings,
+    round: &Round,
+    me: usize,
+    table: &ReservationTable,
+    workspace: &mut Workspace,
+) {
+    let avoid = rpp_avoid(instance, settings, round, me);
+    plan_robot(instance, settings, table, avoid.as_deref(), me, workspace);
+}
+
 fn cell_under(grid: &Grid, pose: Pose, cell_m: f64) -> Option<CellIndex> {
     let (x, y) = ((pose.x_m / cell_m).floor(), (pose.y_m / cell_m).floor());
     if x < 0.0 || y < 0.0 || x >= grid.width() as f64 || y >= grid.height() as f64 {
@@ -331,6 +346,42 @@ impl Agent {
             partial_table: None,
             warmed_up: false,
         })
+    }
+
+    /// What needs the scenario alone, done at start-up before the run begins: the table this
+    /// robot plans the first epoch against (nothing reserved yet) and the warm-up search, so
+    /// that the moment the run starts, a hundred robots are not all computing their distance
+    /// tables on the cores the head of the planning chain needs.
+    pub fn prepare(&mut self) {
+        let stamp = self.gen.stamp();
+        let Some(tasks) = self.gen.tasks.as_deref() else {
+            return;
+        };
+        if self.warmed_up || self.partial_table.is_some() {
+            return;
+        }
+        let instance = Instance {
+            grid: &self.grid,
+            tasks,
+            obstacles: &self.gen.obstacles,
+            frozen: &self.gen.frozen,
+        };
+        let round = &self.gen.round;
+        let table = reservations_for(&instance, &self.settings, round, []);
+        warm_up(
+            &instance,
+            &self.settings,
+            round,
+            self.me,
+            &table,
+            &mut self.workspace,
+        );
+        self.warmed_up = true;
+        self.partial_table = Some(PartialTable {
+            stamp,
+            table,
+            reserved: vec![false; self.paths.len()],
+        });
     }
 
     /// 0-based index of this robot.
@@ -814,18 +865,13 @@ impl Agent {
             }
             if !complete {
                 if !self.warmed_up {
-                    // While the robots above plan: this robot's distance table, and one search
-                    // against what is reserved so far (its result unused), so that its turn
-                    // in the chain is the search alone, not a fresh process's first page
-                    // faults and allocations.
                     self.warmed_up = true;
-                    let avoid = rpp_avoid(&instance, &self.settings, round, self.me);
-                    plan_robot(
+                    warm_up(
                         &instance,
                         &self.settings,
-                        &partial.table,
-                        avoid.as_deref(),
+                        round,
                         self.me,
+                        &partial.table,
                         &mut self.workspace,
                     );
                 }
@@ -1112,12 +1158,28 @@ impl Agent {
         if self.role != Role::Member {
             return None;
         }
+        self.successor_in_round()
+    }
+
+    /// [`Agent::successor`] whatever this process's role: before the first world sample, the
+    /// robot it will wake if it drives its robot.
+    pub fn successor_in_round(&self) -> Option<usize> {
         let round = &self.gen.round;
         let rank = round.order.iter().position(|&a| a == self.me)?;
         let kept = self.gen.epoch > 0 && rank < round.keep_before;
         if kept || round.stuck[self.me] {
             return None;
         }
+        round.order.get(rank + 1).copied()
+    }
+
+    /// The robot after [`Agent::successor`]: woken too when this robot publishes, so that it
+    /// takes in this path while the successor plans (on the other core), and its own turn
+    /// then finds one path to take in, not every path since it last woke.
+    pub fn second_successor(&self) -> Option<usize> {
+        let next = self.successor_in_round()?;
+        let round = &self.gen.round;
+        let rank = round.order.iter().position(|&a| a == next)?;
         round.order.get(rank + 1).copied()
     }
 
@@ -1182,8 +1244,16 @@ mod tests {
     fn run_protocol(scenario: &Scenario, settings: PlanSettings) -> Vec<Option<Vec<CellIndex>>> {
         let n = scenario.robots.len();
         // Start the agents in reverse priority order so that late planners are exercised.
+        // Every other one prepares as a robot process does at start-up (table, warm-up
+        // search): that must not change what it plans.
         let mut agents: Vec<Agent> = (1..=n)
-            .map(|id| Agent::new(scenario, id, settings, id as u32).unwrap())
+            .map(|id| {
+                let mut agent = Agent::new(scenario, id, settings, id as u32).unwrap();
+                if id % 2 == 0 {
+                    agent.prepare();
+                }
+                agent
+            })
             .collect();
         join_all(&mut agents, scenario);
         let mut inbox: Vec<ReceivedPath> = Vec::new();

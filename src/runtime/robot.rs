@@ -69,6 +69,7 @@ pub fn run(options: &RobotOptions) -> Result<u8, RuntimeError> {
     let incarnation = own_incarnation();
     let mut agent = Agent::new(&scenario, options.id, options.settings, incarnation)
         .map_err(|e| RuntimeError::Usage(e.to_string()))?;
+    agent.prepare();
     let (_ns, config) = enter_run(&options.run)?;
     let shape = RunShape::new(scenario.robots.len(), &scenario.grid);
     let bus = Bus::<Ipc>::join(&config, &robot_node_name(options.id, incarnation), shape)?;
@@ -120,11 +121,10 @@ fn drive(
     let status_out = bus.status_outlet()?;
     let wheels_out = bus.wheels_outlet()?;
     let doorbell = bus.doorbell_listener(me)?;
+    // Doorbells of the robots after this one, by robot: each opened while this robot waits
+    // for its turn, since opening one (an event service and a port, files on disk) takes
+    // milliseconds that would otherwise lie on the planning chain's critical path.
     let mut bells = std::collections::HashMap::new();
-    // The bell of the robot after this one in the first order, opened before planning starts.
-    if let Some(next) = agent.successor() {
-        bells.insert(next, bus.doorbell(next + 1)?);
-    }
 
     let control_period_s = 1.0 / scenario.controller.control_hz;
     let mut world = WorldView::default();
@@ -161,6 +161,14 @@ fn drive(
             if last_connect.is_none_or(|t: Instant| t.elapsed() >= CONNECT_EVERY) {
                 paths_out.update_connections()?;
                 status_out.update_connections()?;
+                if world.bodies.is_empty() {
+                    // Paths and statuses stay queued until the first world sample (below),
+                    // but the connections to their publishers are made now: left to the
+                    // first drain, every robot would open them all at the moment the run
+                    // starts, on the cores the first robot needs to plan.
+                    paths_in.update_connections()?;
+                    status_in.update_connections()?;
+                }
                 last_connect = Some(Instant::now());
             }
             world_in.drain_with_origin(|origin, header, bodies| {
@@ -284,6 +292,15 @@ fn drive(
                 last_control_s = Some(now_s);
                 fresh_world = false;
             }
+            for next in agent
+                .successor_in_round()
+                .into_iter()
+                .chain(agent.second_successor())
+            {
+                if let std::collections::hash_map::Entry::Vacant(e) = bells.entry(next) {
+                    e.insert(bus.doorbell(next + 1)?);
+                }
+            }
             let held_off = planning_delay.is_some_and(|d| started.elapsed() < d);
             if held_off || (options.wait_for_sim && last_world_wall.is_none()) {
                 let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= HEARTBEAT);
@@ -318,10 +335,12 @@ fn drive(
                 paths_out.send_slice_quietly(header, &cells)?;
                 match agent.successor() {
                     Some(next) => {
-                        if let std::collections::hash_map::Entry::Vacant(e) = bells.entry(next) {
-                            e.insert(bus.doorbell(next + 1)?);
+                        for r in std::iter::once(next).chain(agent.second_successor()) {
+                            if let std::collections::hash_map::Entry::Vacant(e) = bells.entry(r) {
+                                e.insert(bus.doorbell(r + 1)?);
+                            }
+                            bells[&r].ring()?;
                         }
-                        bells[&next].ring()?;
                     }
                     None => paths_out.wake_all()?,
                 }
