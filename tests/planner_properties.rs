@@ -158,6 +158,10 @@ proptest! {
         let s = PlanSettings { restarts, seed: 3, ..PlanSettings::default() };
         prop_assert_eq!(run(&grid, &tasks, &s), run(&grid, &tasks, &s));
     }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
 
     #[test]
     fn lacam_plans_pass_the_checker_and_exist_whenever_prioritized_planning_solves_all(
@@ -165,8 +169,13 @@ proptest! {
         seed in 0u64..4,
     ) {
         let given: Vec<usize> = (0..tasks.len()).collect();
+        // A budget, so that instances without a solution (robots that must swap in a
+        // corridor) end in milliseconds: LaCAM asks every 256 steps whether to go on, and
+        // 100 asks are far more than a solvable instance of this size needs.
+        let mut asks = 0;
         let lacam = lacam_solution(
-            &grid, &tasks, &given, &mut DistanceCache::new(), seed, &mut || true,
+            &grid, &tasks, &given, &mut DistanceCache::new(), seed,
+            &mut || { asks += 1; asks <= 100 },
         );
         let prioritized = run_ordered(
             &grid, &tasks, &PlanSettings { restarts: 2, ..PlanSettings::default() }, false,

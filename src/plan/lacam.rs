@@ -28,8 +28,10 @@ use crate::map::{CellIndex, DistanceCache, DistanceTable, Grid, Task, NO_CELL, U
 /// No robot (in the occupancy arrays) or no constraint parent.
 const NONE: u32 = u32::MAX;
 
-/// The search keeps three numbers per robot per configuration (cell, priority, order): it
-/// gives up once it holds this many, about 120 MB.
+/// The search keeps three numbers per robot per configuration (cell, priority, order) and
+/// four per constraint it tried: it gives up once it holds this many, about 120 MB. (On an
+/// instance without a solution the constraints grow with every step of the search, so this
+/// also bounds its time: a few seconds.)
 pub const LACAM_MAX_STORED: usize = 30_000_000;
 
 /// One robot to move: from `start` to `goal` on the grid it is planned on.
@@ -171,6 +173,11 @@ impl Search<'_> {
                 stack.pop();
                 continue;
             };
+            if self.nodes.len() * self.robots * 3 + self.constraints.len() * 4 > LACAM_MAX_STORED {
+                return LacamOutcome::GaveUp {
+                    generated: self.generated,
+                };
+            }
             self.grow_constraints(top, constraint);
             if !self.successor(top, constraint) {
                 continue;
@@ -180,11 +187,6 @@ impl Search<'_> {
             match self.find(&successor) {
                 Some(known) => stack.push(known),
                 None => {
-                    if (self.nodes.len() + 1) * self.robots * 3 > LACAM_MAX_STORED {
-                        return LacamOutcome::GaveUp {
-                            generated: self.generated,
-                        };
-                    }
                     let node = self.add_node(&successor, Some(top));
                     stack.push(node);
                 }
