@@ -547,3 +547,36 @@ fn lacam_refuses_what_it_cannot_plan_with_exit_2() {
         assert!(err.contains(expected), "{err}");
     }
 }
+
+#[test]
+fn lacam_without_a_solution_ends_and_hands_back_the_prioritized_plan() {
+    // Robots 1 and 2 must swap in a dead-end corridor (no solution), beside a room of eight
+    // robots that multiplies the configurations to search: LaCAM stops at its memory budget
+    // and the prioritized plan (8 of 10) is what comes out.
+    let dir = scratch("lacam-unsolvable");
+    let scenario = dir.join("unsolvable.toml");
+    let mut text_toml = String::from(
+        "[map]\nrows = \"\"\"\n......@....\n......@@@@@\n......@@@@@\n......@@@@@\n\
+         ......@@@@@\n......@@@@@\n\"\"\"\n",
+    );
+    let mut robots = vec![((7, 0), (10, 0)), ((10, 0), (7, 0))];
+    robots.extend((0..4).map(|x| ((x, 0), (5 - x, 5))));
+    robots.extend((0..4).map(|x| ((x, 5), (3 - x, 0))));
+    for ((sx, sy), (gx, gy)) in robots {
+        text_toml.push_str(&format!(
+            "[[robots]]\nstart = [{sx}, {sy}]\ngoal = [{gx}, {gy}]\n"
+        ));
+    }
+    std::fs::write(&scenario, text_toml).unwrap();
+    let out_file = dir.join("solution.json");
+    let out = run(fleet()
+        .arg("plan")
+        .arg(&scenario)
+        .args(["--method", "lacam", "--out"])
+        .arg(&out_file));
+    assert_eq!(out.status.code(), Some(3), "{}", text(&out.stderr));
+    assert_valid(&[&scenario], &out_file, &[]);
+    let file = json(&out_file);
+    assert_eq!(file["planner"], "sipp");
+    assert_eq!(file["solved"], 8);
+}
