@@ -38,7 +38,7 @@ fn pong(run: &str, trips: usize) {
     let inlet = bus.path_inlet().expect("inlet");
     let outlet = bus.path_outlet().expect("outlet");
     let mine = bus.doorbell_listener(2).expect("doorbell");
-    let bell = bus.doorbell(1).expect("bell");
+    let bell = bus.doorbell(1).expect("bell").expect("robot 1 listens");
     let cells = [WireCell::default(); 16];
     let mut answered = 0;
     run_loop(&[&mine], None, Duration::from_secs(10), |_| {
@@ -87,7 +87,13 @@ fn main() {
         .arg(trips.to_string())
         .spawn()
         .expect("start the other process");
-    let bell = bus.doorbell(2).expect("bell");
+    // The child creates its doorbell once it runs.
+    let bell = loop {
+        if let Some(bell) = bus.doorbell(2).expect("bell") {
+            break bell;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    };
     let cells = [WireCell::default(); 16];
     let mut samples: Vec<Duration> = Vec::with_capacity(trips);
     let mut sent_at = Instant::now();

@@ -40,7 +40,7 @@ fn main() -> ExitCode {
     match run(&options) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
-            eprintln!("fleet-robot {}: {e}", options.id);
+            fleet::eprint_line(&format!("fleet-robot {}: {e}", options.id));
             ExitCode::from(e.exit_code())
         }
     }

@@ -75,7 +75,7 @@ fn main() -> ExitCode {
             ExitCode::from(u8::from(!result.completed || result.collisions > 0))
         }
         Err(e) => {
-            eprintln!("fleet-sim: {e}");
+            fleet::eprint_line(&format!("fleet-sim: {e}"));
             ExitCode::from(e.exit_code())
         }
     }

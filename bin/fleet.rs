@@ -45,7 +45,7 @@ fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
-            eprintln!("fleet: {e}");
+            fleet::eprint_line(&format!("fleet: {e}"));
             ExitCode::from(e.exit_code())
         }
     }

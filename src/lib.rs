@@ -35,3 +35,14 @@ pub mod sim;
 pub mod solution;
 pub mod supervise;
 pub mod trace;
+
+/// Writes one line to standard error in a single write: `eprintln!` writes its pieces one
+/// by one, and the lines of processes that share one stderr (a supervisor's children) then
+/// interleave mid-line.
+pub fn eprint_line(line: &str) {
+    use std::io::Write;
+    let mut text = String::with_capacity(line.len() + 1);
+    text.push_str(line);
+    text.push('\n');
+    let _ = std::io::stderr().write_all(text.as_bytes());
+}

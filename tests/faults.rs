@@ -277,6 +277,10 @@ fn a_robot_killed_while_the_robots_below_it_wait_for_its_path_is_planned_around(
     run.wait_for_line("of robot 5 holding off", |l| {
         l.contains("planning held off")
     });
+    // Heard: the simulator has its status (else it is "never announced", not "died").
+    run.wait_for_line("of the simulator hearing robot 5", |l| {
+        l.contains("robot phase robot=5 ")
+    });
     // The others below it are waiting now: robots 1-4 have planned, the clock holds.
     run.wait_for_line("with robots 1-4 planned", |l| {
         l.contains("fleet up: planned 4/32")

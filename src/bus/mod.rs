@@ -349,7 +349,16 @@ impl<S: iceoryx2::service::Service> Bus<S> {
         })
     }
 
-    fn doorbell_factory(&self, robot: usize) -> Result<event_factory::PortFactory<S>, BusError> {
+    /// Robot `robot`'s doorbell service. Only its own robot creates it (`create`); the others
+    /// only open it, and get `None` while it does not exist yet: a process killed in the
+    /// middle of creating a service leaves it "hanging in creation" for good, so a robot
+    /// that creates others' doorbells and dies at the wrong moment would make their owners
+    /// unable to start.
+    fn doorbell_factory(
+        &self,
+        robot: usize,
+        create: bool,
+    ) -> Result<Option<event_factory::PortFactory<S>>, BusError> {
         let service = "fleet/doorbell";
         let name =
             ServiceName::new(&format!("{service}/{robot}")).map_err(|e| BusError::Service {
@@ -357,38 +366,50 @@ impl<S: iceoryx2::service::Service> Bus<S> {
                 reason: reason(e),
             })?;
         let n = self.shape.robots + protocol::EXTRA_NODES;
-        self.node
+        let builder = self
+            .node
             .service_builder(&name)
             .event()
             .max_notifiers(n)
             .max_listeners(protocol::EXTRA_NODES)
-            .max_nodes(n)
-            .open_or_create()
-            .map_err(|e| BusError::Service {
-                service,
-                reason: reason(e),
-            })
+            .max_nodes(n);
+        let failed = |e: &dyn Debug| BusError::Service {
+            service,
+            reason: reason(e),
+        };
+        if create {
+            return builder.open_or_create().map(Some).map_err(|e| failed(&e));
+        }
+        match builder.open() {
+            Ok(factory) => Ok(Some(factory)),
+            Err(iceoryx2::service::builder::event::EventOpenError::DoesNotExist) => Ok(None),
+            Err(e) => Err(failed(&e)),
+        }
     }
 
     /// The listener of robot `robot`'s own doorbell (an event service of its own), which the
     /// robot before it in the order rings after publishing its path: waking only the next
     /// planner instead of every robot keeps each hop of the planning chain to one wake-up.
     pub fn doorbell_listener(&self, robot: usize) -> Result<Listener<S>, BusError> {
-        self.doorbell_factory(robot)?
+        self.doorbell_factory(robot, true)?
+            .expect("created")
             .listener_builder()
             .create()
             .map_err(|e| port_error(Topic::Paths, "doorbell listener", e))
     }
 
-    /// A bell that rings robot `robot`'s doorbell.
-    pub fn doorbell(&self, robot: usize) -> Result<Bell<S>, BusError> {
-        Ok(Bell {
-            notifier: self
-                .doorbell_factory(robot)?
+    /// A bell that rings robot `robot`'s doorbell; `None` while that robot's process has not
+    /// created its doorbell yet.
+    pub fn doorbell(&self, robot: usize) -> Result<Option<Bell<S>>, BusError> {
+        let Some(factory) = self.doorbell_factory(robot, false)? else {
+            return Ok(None);
+        };
+        Ok(Some(Bell {
+            notifier: factory
                 .notifier_builder()
                 .create()
                 .map_err(|e| port_error(Topic::Paths, "doorbell notifier", e))?,
-        })
+        }))
     }
 
     /// Finds the nodes of this run whose processes died, removes what they left behind (which

@@ -298,7 +298,10 @@ fn drive(
                 .chain(agent.second_successor())
             {
                 if let std::collections::hash_map::Entry::Vacant(e) = bells.entry(next) {
-                    e.insert(bus.doorbell(next + 1)?);
+                    // Until that robot's process has created its doorbell: next time.
+                    if let Some(bell) = bus.doorbell(next + 1)? {
+                        e.insert(bell);
+                    }
                 }
             }
             let held_off = planning_delay.is_some_and(|d| started.elapsed() < d);
@@ -333,16 +336,25 @@ fn drive(
                     rejoin_base: p.rejoin_base,
                 };
                 paths_out.send_slice_quietly(header, &cells)?;
-                match agent.successor() {
-                    Some(next) => {
-                        for r in std::iter::once(next).chain(agent.second_successor()) {
-                            if let std::collections::hash_map::Entry::Vacant(e) = bells.entry(r) {
-                                e.insert(bus.doorbell(r + 1)?);
+                let mut rung = false;
+                if let Some(next) = agent.successor() {
+                    for r in std::iter::once(next).chain(agent.second_successor()) {
+                        if let std::collections::hash_map::Entry::Vacant(e) = bells.entry(r) {
+                            if let Some(bell) = bus.doorbell(r + 1)? {
+                                e.insert(bell);
                             }
-                            bells[&r].ring()?;
                         }
+                        match bells.get(&r) {
+                            Some(bell) => bell.ring()?,
+                            None => continue,
+                        }
+                        rung |= r == next;
                     }
-                    None => paths_out.wake_all()?,
+                }
+                if !rung {
+                    // Last in the order, or the next robot's process has no doorbell yet
+                    // (it will take the path in when it starts): wake everyone.
+                    paths_out.wake_all()?;
                 }
                 tracing::info!(
                     robot = me,
