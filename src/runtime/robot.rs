@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use crate::bus::{run_until_error, Bus, Flow, Ipc, LoopEnd};
+use crate::bus::{run_until_error, Bell, Bus, Flow, Ipc, LoopEnd};
 use crate::control::Pose;
 use crate::map::Scenario;
 use crate::plan::PlanSettings;
@@ -102,6 +102,21 @@ fn from_owner(world: &WorldView, r: usize, incarnation: u32) -> bool {
         Some(b) if b.flags & BODY_LOST != 0 => false,
         Some(b) => b.owner == 0 || b.owner == incarnation,
     }
+}
+
+/// The doorbell of robot `robot` (0-based) from `bells`, opened first if need be; `None`
+/// until that robot's process has created it (try again later).
+fn open_bell<'b>(
+    bus: &Bus<Ipc>,
+    bells: &'b mut std::collections::HashMap<usize, Bell<Ipc>>,
+    robot: usize,
+) -> Result<Option<&'b Bell<Ipc>>, RuntimeError> {
+    if let std::collections::hash_map::Entry::Vacant(e) = bells.entry(robot) {
+        if let Some(bell) = bus.doorbell(robot + 1)? {
+            e.insert(bell);
+        }
+    }
+    Ok(bells.get(&robot))
 }
 
 fn drive(
@@ -297,12 +312,7 @@ fn drive(
                 .into_iter()
                 .chain(agent.second_successor())
             {
-                if let std::collections::hash_map::Entry::Vacant(e) = bells.entry(next) {
-                    // Until that robot's process has created its doorbell: next time.
-                    if let Some(bell) = bus.doorbell(next + 1)? {
-                        e.insert(bell);
-                    }
-                }
+                open_bell(bus, &mut bells, next)?;
             }
             let held_off = planning_delay.is_some_and(|d| started.elapsed() < d);
             if held_off || (options.wait_for_sim && last_world_wall.is_none()) {
@@ -339,12 +349,8 @@ fn drive(
                 let mut rung = false;
                 if let Some(next) = agent.successor() {
                     for r in std::iter::once(next).chain(agent.second_successor()) {
-                        if let std::collections::hash_map::Entry::Vacant(e) = bells.entry(r) {
-                            if let Some(bell) = bus.doorbell(r + 1)? {
-                                e.insert(bell);
-                            }
-                        }
-                        match bells.get(&r) {
+                        // A repair round may have changed the order during this step.
+                        match open_bell(bus, &mut bells, r)? {
                             Some(bell) => bell.ring()?,
                             None => continue,
                         }
