@@ -11,7 +11,7 @@
 //! so nobody below it may cross that cell after its arrival, and a lower robot may only finish
 //! on a cell whose last safe interval is unbounded.
 
-use rustc_hash::FxHashSet;
+use smallvec::SmallVec;
 
 use crate::map::{CellIndex, Grid};
 
@@ -50,12 +50,13 @@ pub struct ReservationTable {
     width: u32,
     height: u32,
     free: Vec<bool>,
-    /// Safe intervals per cell, sorted and disjoint; only meaningful where `touched` is set
-    /// (an untouched cell is free at every step, and most cells of a big map stay untouched).
-    intervals: Vec<Vec<Interval>>,
-    touched: Vec<bool>,
-    /// Moves `from → to` starting at step `t`, packed by [`edge_key`].
-    edges: FxHashSet<u64>,
+    /// Per cell, its safe intervals and the moves that leave it. Both are held inline up to
+    /// two, in one slot per cell, so that reserving a path, which visits cells all over the
+    /// map, costs about one cache line per cell: a robot process reserves the path of every
+    /// robot above it, on cold caches, and that is most of a planning hop's time.
+    cells: Vec<CellSlot>,
+    /// Whether any move is reserved at all (seed separation reserves none).
+    any_move: bool,
     /// From this step on nothing in the table changes any more.
     settled_from: u32,
 }
@@ -70,9 +71,8 @@ impl ReservationTable {
             width: grid.width(),
             height: grid.height(),
             free,
-            intervals: vec![Vec::new(); grid.len()],
-            touched: vec![false; grid.len()],
-            edges: FxHashSet::default(),
+            cells: vec![CellSlot::default(); grid.len()],
+            any_move: false,
             settled_from: 0,
         }
     }
@@ -90,11 +90,7 @@ impl ReservationTable {
     /// The safe intervals of a cell, sorted. Empty when the cell is never free.
     #[inline]
     pub fn intervals(&self, cell: CellIndex) -> &[Interval] {
-        if self.touched[cell as usize] {
-            &self.intervals[cell as usize]
-        } else {
-            &ALWAYS_FREE
-        }
+        &self.cells[cell as usize].intervals
     }
 
     /// The safe interval of `cell` that contains step `t`, if the cell is free then.
@@ -115,7 +111,11 @@ impl ReservationTable {
     /// violation at step `t`.
     #[inline]
     pub fn is_swap_blocked(&self, from: CellIndex, to: CellIndex, t: u32) -> bool {
-        from != to && !self.edges.is_empty() && self.edges.contains(&self.edge_key(to, from, t))
+        from != to
+            && self.any_move
+            && self.cells[to as usize]
+                .departures
+                .contains(&departure(self.direction(to, from), t))
     }
 
     /// Whether a robot could follow `path` (one cell per step from step 0) and then stay on
@@ -146,14 +146,23 @@ impl ReservationTable {
         let Some((&last, _)) = path.split_last() else {
             return;
         };
+        // The slots of a path's cells lie all over the table and are mostly not in cache:
+        // reading them all first, in loads that do not depend on each other, has the memory
+        // fetch them in parallel, where the updates below would wait for one at a time.
+        let mut lengths = 0usize;
+        for &cell in path {
+            lengths += self.cells[cell as usize].intervals.len();
+        }
+        std::hint::black_box(lengths);
         for (t, &cell) in path.iter().enumerate() {
             self.occupy(cell, t as u32);
         }
         if self.separation == Separation::VertexEdge {
             for (t, pair) in path.windows(2).enumerate() {
                 if pair[0] != pair[1] {
-                    let key = self.edge_key(pair[0], pair[1], t as u32);
-                    self.edges.insert(key);
+                    let d = departure(self.direction(pair[0], pair[1]), t as u32);
+                    self.cells[pair[0] as usize].departures.push(d);
+                    self.any_move = true;
                 }
             }
         }
@@ -165,26 +174,27 @@ impl ReservationTable {
         self.occupy_from(cell, 0);
     }
 
-    /// The cells a robot standing on `cell` at step `t` keeps others out of.
-    fn footprint(&self, cell: CellIndex, t: u32) -> impl Iterator<Item = CellIndex> {
+    /// The cells a robot standing on `cell` at step `t` keeps others out of: the cell, and in
+    /// seed separation after step 0 its four neighbours (`None` where there is none).
+    fn footprint(&self, cell: CellIndex, t: u32) -> [Option<CellIndex>; 5] {
         // Seed separation keeps others at Manhattan distance 2 or more, so a robot also claims
         // its four neighbours; at step 0 the robots stand where the scenario put them and
         // nobody can be asked to keep a distance.
         let spread = self.separation == Separation::Seed && t > 0;
         let (x, y, w) = (cell % self.width, cell / self.width, self.width);
-        let around = [
+        [
+            Some(cell),
             (spread && y > 0).then(|| cell - w),
             (spread && y + 1 < self.height).then(|| cell + w),
             (spread && x > 0).then(|| cell - 1),
             (spread && x + 1 < self.width).then(|| cell + 1),
-        ];
-        std::iter::once(cell).chain(around.into_iter().flatten())
+        ]
     }
 
     fn occupy(&mut self, cell: CellIndex, t: u32) {
-        let cells: Vec<CellIndex> = self.footprint(cell, t).collect();
-        for c in cells {
-            if self.free[c as usize] {
+        for c in self.footprint(cell, t).into_iter().flatten() {
+            // A path's own cell is free; seed separation's neighbours may be walls.
+            if c == cell || self.free[c as usize] {
                 self.block_at(c, t);
             }
         }
@@ -193,9 +203,8 @@ impl ReservationTable {
 
     fn occupy_from(&mut self, cell: CellIndex, t: u32) {
         // A robot parked from step 0 still claims its seed neighbourhood from step 1 on.
-        let cells: Vec<CellIndex> = self.footprint(cell, t.max(1)).collect();
-        for c in cells {
-            if self.free[c as usize] {
+        for c in self.footprint(cell, t.max(1)).into_iter().flatten() {
+            if c == cell || self.free[c as usize] {
                 let from = if c == cell { t } else { t.max(1) };
                 self.block_from(c, from);
             }
@@ -203,13 +212,8 @@ impl ReservationTable {
         self.settled_from = self.settled_from.max(t.max(1));
     }
 
-    fn list_mut(&mut self, cell: CellIndex) -> &mut Vec<Interval> {
-        let i = cell as usize;
-        if !self.touched[i] {
-            self.touched[i] = true;
-            self.intervals[i] = ALWAYS_FREE.to_vec();
-        }
-        &mut self.intervals[i]
+    fn list_mut(&mut self, cell: CellIndex) -> &mut SmallVec<[Interval; 2]> {
+        &mut self.cells[cell as usize].intervals
     }
 
     /// Removes step `t` from the cell's safe intervals.
@@ -254,8 +258,9 @@ impl ReservationTable {
         }
     }
 
-    fn edge_key(&self, from: CellIndex, to: CellIndex, t: u32) -> u64 {
-        let direction: u64 = if to + self.width == from {
+    /// The direction of a move between neighbours `from → to`: 0 up, 1 down, 2 left, 3 right.
+    fn direction(&self, from: CellIndex, to: CellIndex) -> u32 {
+        if to + self.width == from {
             0
         } else if from + self.width == to {
             1
@@ -263,8 +268,29 @@ impl ReservationTable {
             2
         } else {
             3
-        };
-        ((from as u64) << 34) | (direction << 32) | t as u64
+        }
+    }
+}
+
+/// A reserved move out of a cell: its direction and the step it leaves at, packed.
+fn departure(direction: u32, t: u32) -> u32 {
+    (t << 2) | direction
+}
+
+/// One cell of a [`ReservationTable`].
+#[derive(Debug, Clone)]
+struct CellSlot {
+    intervals: SmallVec<[Interval; 2]>,
+    /// Moves that leave the cell, by [`departure`]; a robot at most per step.
+    departures: SmallVec<[u32; 2]>,
+}
+
+impl Default for CellSlot {
+    fn default() -> Self {
+        Self {
+            intervals: SmallVec::from_slice(&ALWAYS_FREE),
+            departures: SmallVec::new(),
+        }
     }
 }
 
