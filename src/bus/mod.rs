@@ -518,10 +518,16 @@ where
 {
     /// Sends one fixed-size message and wakes the receivers.
     pub fn send(&self, value: T) -> Result<(), BusError> {
+        self.send_quietly(value)?;
+        self.notify()
+    }
+
+    /// Sends without waking the receivers: they take it in when they next wake.
+    pub fn send_quietly(&self, value: T) -> Result<(), BusError> {
         self.publisher
             .send_copy(value)
-            .map_err(|e| self.send_error(e))?;
-        self.notify()
+            .map(|_| ())
+            .map_err(|e| self.send_error(e))
     }
 }
 
@@ -670,6 +676,16 @@ pub struct Wake {
     pub ticked: bool,
     /// A listener fired (data may be waiting).
     pub notified: bool,
+    /// Which of the listeners given to [`run_loop`] fired: bit `i` for `listeners[i]`
+    /// (the first 64).
+    pub fired: u64,
+}
+
+impl Wake {
+    /// Whether `listeners[index]` of [`run_loop`] fired.
+    pub fn fired(&self, index: usize) -> bool {
+        index < 64 && self.fired & (1 << index) != 0
+    }
 }
 
 /// What the step of [`run_loop`] wants next.
@@ -737,8 +753,11 @@ where
                 |id| {
                     if tick.as_ref().is_some_and(|t| id.has_event_from(t)) {
                         wake.ticked = true;
-                    } else if guards.iter().any(|g| id.has_event_from(g)) {
+                    } else if let Some(i) = guards.iter().position(|g| id.has_event_from(g)) {
                         wake.notified = true;
+                        if i < 64 {
+                            wake.fired |= 1 << i;
+                        }
                     }
                     CallbackProgression::Continue
                 },
@@ -750,8 +769,15 @@ where
         if result == WaitSetRunResult::TerminationRequest {
             return Ok(LoopEnd::Signal);
         }
-        for l in listeners {
-            let _ = l.try_wait(|_| {});
+        // Consuming the pending events counts as their listener firing too: an event that
+        // arrived after the wait returned is taken here, and the step must know of it.
+        for (i, l) in listeners.iter().enumerate() {
+            let _ = l.try_wait(|_| {
+                wake.notified = true;
+                if i < 64 {
+                    wake.fired |= 1 << i;
+                }
+            });
         }
         if step(wake) == Flow::Stop {
             drop(keepalive);
@@ -824,6 +850,39 @@ mod tests {
         .unwrap();
         assert_eq!(end, LoopEnd::Stopped);
         assert_eq!(got, vec![(header, cells.to_vec())]);
+    }
+
+    #[test]
+    fn a_wake_says_which_listener_fired() {
+        let cfg = config(&format!("unit-fired-{}", std::process::id()));
+        let a = Bus::<Local>::join(&cfg, "robot-1", SHAPE).unwrap();
+        let b = Bus::<Local>::join(&cfg, "robot-2", SHAPE).unwrap();
+        let paths = b.path_inlet().unwrap();
+        let doorbell = b.doorbell_listener(2).unwrap();
+        a.doorbell(2)
+            .unwrap()
+            .expect("created by robot 2")
+            .ring()
+            .unwrap();
+        let mut wakes = Vec::new();
+        run_loop(
+            &[paths.listener(), &doorbell],
+            None,
+            Duration::from_secs(5),
+            |wake| {
+                wakes.push(wake);
+                Flow::Stop
+            },
+        )
+        .unwrap();
+        assert_eq!(wakes.len(), 1);
+        assert!(wakes[0].notified);
+        assert!(wakes[0].fired(1), "the doorbell fired: {:?}", wakes[0]);
+        assert!(
+            !wakes[0].fired(0),
+            "the paths listener did not: {:?}",
+            wakes[0]
+        );
     }
 
     #[test]

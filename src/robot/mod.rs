@@ -1173,14 +1173,36 @@ impl Agent {
         round.order.get(rank + 1).copied()
     }
 
-    /// The robot after [`Agent::successor`]: woken too when this robot publishes, so that it
-    /// takes in this path while the successor plans (on the other core), and its own turn
-    /// then finds one path to take in, not every path since it last woke.
-    pub fn second_successor(&self) -> Option<usize> {
-        let next = self.successor_in_round()?;
-        let round = &self.gen.round;
-        let rank = round.order.iter().position(|&a| a == next)?;
-        round.order.get(rank + 1).copied()
+    /// The robots this one wakes when it publishes: the successor, which plans next, and
+    /// the one after it, which takes in this path while the successor plans (on the other
+    /// core), so that its own turn finds one path left to take in. Waking more robots
+    /// ahead (1, 2, 4, 8, ... places on) spreads the taking-in further but costs a wake-up
+    /// each; measured on the warehouse, it made the chain slower (32 robots: 9.5 ms against
+    /// 7.5 ms; 128: 150 ms against 80 ms).
+    pub fn woken_on_publish(&self) -> Vec<usize> {
+        if self.successor_in_round().is_none() {
+            return Vec::new();
+        }
+        let order = &self.gen.round.order;
+        let Some(rank) = order.iter().position(|&a| a == self.me) else {
+            return Vec::new();
+        };
+        order.iter().skip(rank + 1).take(2).copied().collect()
+    }
+
+    /// Whether this robot plans first in the current round (nobody's path to wait for).
+    pub fn heads_the_round(&self) -> bool {
+        self.gen.round.order.first() == Some(&self.me)
+    }
+
+    /// True while the robot waits for nothing but the paths of robots above it in the
+    /// current epoch (nothing to drive, the generation's starts known): until its turn it
+    /// needs no statuses, and wakes only to take in paths.
+    pub fn awaits_paths(&self) -> bool {
+        self.phase == Phase::WaitingForReservations
+            && self.gen.tasks.is_some()
+            && self.execution.is_none()
+            && self.final_stamp.is_none()
     }
 
     /// The status to publish now.
@@ -1333,6 +1355,32 @@ mod tests {
             Some(grid.index(Cell::new(2, 1)))
         );
         assert_eq!(cell_under(&grid, Pose::new(-0.5, 0.5, 0.0), 1.0), None);
+    }
+
+    #[test]
+    fn a_robot_wakes_the_next_two_in_the_order_and_waits_only_for_paths() {
+        let s = Scenario::default_scenario();
+        let n = s.robots.len();
+        assert!(n >= 3, "maze1 has {n} robots");
+        let settings = PlanSettings::default();
+        let mut agents: Vec<Agent> = (1..=n)
+            .map(|id| Agent::new(&s, id, settings, id as u32).unwrap())
+            .collect();
+        // Before the first world sample nothing is awaited yet.
+        assert!(agents.iter().all(|a| !a.awaits_paths()));
+        join_all(&mut agents, &s);
+        let order = agents[0].gen.round.order.clone();
+        let head = order[0];
+        assert!(agents[head].heads_the_round());
+        assert!(!agents[order[1]].heads_the_round());
+        assert_eq!(agents[head].woken_on_publish(), order[1..3].to_vec());
+        assert_eq!(agents[order[n - 2]].woken_on_publish(), vec![order[n - 1]]);
+        assert!(agents[order[n - 1]].woken_on_publish().is_empty());
+        assert!(agents.iter().all(Agent::awaits_paths));
+        // Once it has published its path it waits for the epoch, no longer for paths.
+        let published = agents[head].step(0.0, None).publish;
+        assert!(published.is_some());
+        assert!(!agents[head].awaits_paths());
     }
 
     #[test]

@@ -57,8 +57,9 @@ pub struct RobotOptions {
     /// 1-based.
     pub id: usize,
     pub settings: PlanSettings,
-    /// Plan only once the simulator is up (a world sample arrived): benchmarks use it to
-    /// start every robot's planning at one moment, after all have connected.
+    /// Plan only once the simulator has heard every robot (a world sample names a driver for
+    /// every body): benchmarks use it to start every robot's planning at one moment, after
+    /// all have connected to each other and to the simulator.
     pub wait_for_sim: bool,
 }
 
@@ -164,13 +165,19 @@ fn drive(
         );
     }
     let mut body_states: Vec<BodyState> = Vec::with_capacity(n);
+    // Whether planning may begin: at once, or with `wait_for_sim` once the simulator has
+    // heard every robot.
+    let mut gate_open = !options.wait_for_sim;
     let grid = &scenario.grid;
 
     let end = run_until_error(
         &[paths_in.listener(), world_in.listener(), &doorbell],
         None,
         IDLE,
-        |_wake| -> Result<Flow, RuntimeError> {
+        |wake| -> Result<Flow, RuntimeError> {
+            // Below the head of the round, the gate's opening changes nothing by itself: the
+            // robot still waits for the paths above it (and its doorbell).
+            let awaited_paths = agent.awaits_paths() && (gate_open || !agent.heads_the_round());
             // Late joiners get the history on the next call; once every 20 ms is soon
             // enough and keeps the planning chain's hops short.
             if last_connect.is_none_or(|t: Instant| t.elapsed() >= CONNECT_EVERY) {
@@ -217,11 +224,21 @@ fn drive(
                     bodies: &body_states,
                 });
             }
+            // A robot that waits for its turn and was woken by a world sample alone (the
+            // simulator's samples wake every robot at once) takes in nothing else: with a
+            // hundred robots, all of them draining paths and statuses at that moment would
+            // stall the robot whose turn it is. Its doorbell wakes it when there is
+            // something to take in; a timeout pass picks up anything else.
+            let woken_by_world_alone = wake.notified && !wake.fired(0) && !wake.fired(2);
+            // (While the clock runs, every sample wants a wheel command back: never light.)
+            let clock_running = world.header.flags & WORLD_CLOCK_RUNNING != 0;
+            let light =
+                woken_by_world_alone && awaited_paths && agent.awaits_paths() && !clock_running;
             // Paths and statuses wait in their queues until the first world sample says who
             // drives which body and what generation the run is in.
             let world_known = !world.bodies.is_empty();
             let generation = world.header.generation;
-            if world_known {
+            if world_known && !light {
                 paths_in.drain(|header, cells| {
                     let r = (header.robot as usize).wrapping_sub(1);
                     let newest = (r < n).then(|| agent.newest_stamp_of(r)).flatten();
@@ -246,6 +263,11 @@ fn drive(
                         Err(e) => log_rejected("path", &e),
                     }
                 })?;
+            }
+            // Statuses matter for driving and for a new generation's start cells; a robot
+            // that waits only for the paths above it leaves them queued (the queues keep
+            // the newest).
+            if world_known && !light && !agent.awaits_paths() {
                 status_in.drain(|s| {
                     // First the message itself, then who sent it, then whether it is news.
                     let status = match validate_status(&s, grid, n, None) {
@@ -307,25 +329,26 @@ fn drive(
                 last_control_s = Some(now_s);
                 fresh_world = false;
             }
-            for next in agent
-                .successor_in_round()
-                .into_iter()
-                .chain(agent.second_successor())
-            {
+            for next in agent.woken_on_publish() {
                 open_bell(bus, &mut bells, next)?;
             }
             let held_off = planning_delay.is_some_and(|d| started.elapsed() < d);
-            if held_off || (options.wait_for_sim && last_world_wall.is_none()) {
+            gate_open |= world_known && world.bodies.iter().all(|b| b.owner != 0);
+            if held_off || !gate_open {
                 let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= HEARTBEAT);
                 if heartbeat_due {
                     heartbeat += 1;
-                    status_out.send(agent.status(heartbeat, now_s).to_wire(grid))?;
+                    status_out.send_quietly(agent.status(heartbeat, now_s).to_wire(grid))?;
                     last_status_wall = Some(Instant::now());
                 }
                 return Ok(Flow::Continue);
             }
             let stepped = Instant::now();
-            let actions = agent.step(now_s, pose);
+            let actions = if light {
+                crate::robot::Actions::default()
+            } else {
+                agent.step(now_s, pose)
+            };
             let step_us = stepped.elapsed().as_micros() as u64;
             if let Some(p) = &actions.publish {
                 let cells: Vec<WireCell> = p
@@ -348,7 +371,7 @@ fn drive(
                 paths_out.send_slice_quietly(header, &cells)?;
                 let mut rung = false;
                 if let Some(next) = agent.successor() {
-                    for r in std::iter::once(next).chain(agent.second_successor()) {
+                    for r in agent.woken_on_publish() {
                         // A repair round may have changed the order during this step.
                         match open_bell(bus, &mut bells, r)? {
                             Some(bell) => bell.ring()?,
@@ -384,7 +407,15 @@ fn drive(
             let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= HEARTBEAT);
             if actions.status_changed || heartbeat_due {
                 heartbeat += 1;
-                status_out.send(agent.status(heartbeat, now_s).to_wire(grid))?;
+                let status = agent.status(heartbeat, now_s).to_wire(grid);
+                if running {
+                    status_out.send(status)?;
+                } else {
+                    // Before the clock runs nobody needs a status at once (the simulator
+                    // and the supervisor look at least every 100 ms), and a wake-up of both
+                    // per robot planned costs the planning chain as much as a search.
+                    status_out.send_quietly(status)?;
+                }
                 last_status_wall = Some(Instant::now());
             }
             if world.header.flags & WORLD_RUN_OVER != 0 {

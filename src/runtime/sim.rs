@@ -147,13 +147,11 @@ struct Tracked {
 
 impl Tracked {
     /// Takes `incarnation` as the body's driver if nobody drives it yet.
-    fn claim(&mut self, incarnation: u32) -> bool {
+    fn claim(&mut self, incarnation: u32) {
         if self.owner == 0 && !self.lost && incarnation != 0 {
             self.owner = incarnation;
             self.last_heard = Some(Instant::now());
-            return true;
         }
-        false
     }
 
     fn is_owner(&self, incarnation: u32) -> bool {
@@ -292,7 +290,10 @@ fn simulate(
                 };
                 let current_rejoins = live.rejoins;
                 let t = &mut live.robots[p.robot];
-                publish_now |= t.claim(p.incarnation);
+                // A first claim needs no sample of its own: a body nobody drives yet accepts anyone,
+                // and the next sample (at most HOLD_PUBLISH away) names the driver. A sample per
+                // claim would wake every robot again and again while the run starts.
+                t.claim(p.incarnation);
                 if p.rejoin && (t.lost || t.is_owner(p.incarnation)) {
                     // One rejoin at a time, each planned around every one accepted before it.
                     if p.stamp.generation != live.generation || p.rejoin_base != current_rejoins {
@@ -357,7 +358,7 @@ fn simulate(
                 if let Err(e) = validate_status(&s, &scenario.grid, n, None) {
                     return log_rejected("status", &e);
                 }
-                publish_now |= t.claim(s.incarnation);
+                t.claim(s.incarnation);
                 if !t.is_owner(s.incarnation) {
                     // A restarted process announcing itself, or a second one for the robot.
                     if t.newcomer.is_none() {

@@ -83,8 +83,9 @@ impl UpOptions {
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct Timings {
     pub robots: usize,
-    /// From the first world sample (every robot connected, planning gate open) to the last
-    /// final-epoch path received by the supervisor.
+    /// From the first world sample that names a driver for every body (the simulator has
+    /// heard every robot; the planning gate opens) to the last final-epoch path received by
+    /// the supervisor.
     pub connected_to_last_path_ms: f64,
     /// Robot processes' resident set size once all had planned, KiB.
     pub rss_kib_mean: f64,
@@ -220,14 +221,18 @@ pub fn up(
                     Err(e) => log_rejected("status", &e),
                 }
             })?;
-            world_in.drain_with_origin(|origin, h, _| {
+            world_in.drain_with_origin(|origin, h, bodies| {
                 // The simulator's samples only (the first world publisher heard).
                 if *world_source.get_or_insert(origin) != origin {
                     return;
                 }
                 sim_time_s = h.sim_time_s;
                 run_over |= h.flags & WORLD_RUN_OVER != 0;
-                first_world.get_or_insert_with(Instant::now);
+                // The robots' planning gate (`--wait-for-sim`) opens with the first sample
+                // that names a driver for every body: the simulator has heard every robot.
+                if bodies.iter().all(|b| b.owner != 0) {
+                    first_world.get_or_insert_with(Instant::now);
+                }
             })?;
             paths_in.drain(|h, _| {
                 let r = (h.robot as usize).wrapping_sub(1);
