@@ -48,16 +48,27 @@ impl CliError {
     }
 }
 
-/// Logs to standard error, quiet by default (warnings only); `RUST_LOG` raises it. Every
-/// fleet binary calls this first, so all processes of a run log alike.
+/// Logs to standard error, quiet by default (warnings only); `RUST_LOG` raises it, as a list
+/// of `level` and `target=level` (`warn,fleet::runtime::sim=info`). Every fleet binary calls
+/// this first, so all processes of a run log alike. (A target filter, not `EnvFilter`: its
+/// regular expressions weigh half a megabyte of code in every robot process.)
 pub fn init_logging() {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
+    let filter = std::env::var("RUST_LOG")
+        .ok()
+        .and_then(|spec| spec.parse::<tracing_subscriber::filter::Targets>().ok())
+        .unwrap_or_else(|| {
+            tracing_subscriber::filter::Targets::new().with_default(tracing::Level::WARN)
+        });
+    let stderr_is_terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    tracing_subscriber::registry()
+        .with(
+            tracing_subscriber::fmt::layer()
+                .with_writer(std::io::stderr)
+                .with_ansi(stderr_is_terminal),
         )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with(filter)
         .init();
 }
 
