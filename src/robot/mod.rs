@@ -1177,8 +1177,9 @@ impl Agent {
     /// the one after it, which takes in this path while the successor plans (on the other
     /// core), so that its own turn finds one path left to take in. Waking more robots
     /// ahead (1, 2, 4, 8, ... places on) spreads the taking-in further but costs a wake-up
-    /// each; measured on the warehouse, it made the chain slower (32 robots: 9.5 ms against
-    /// 7.5 ms; 128: 150 ms against 80 ms).
+    /// each (a pass costs ~0.1 ms on cold caches); measured on the warehouse it made the
+    /// chain slower (32 robots: 9.5 ms against 7.5 ms; 128: 150 ms against 80 ms), and so
+    /// did 1, 2, 8 (and 32) places on.
     pub fn woken_on_publish(&self) -> Vec<usize> {
         if self.successor_in_round().is_none() {
             return Vec::new();
