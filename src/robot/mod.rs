@@ -1150,45 +1150,35 @@ impl Agent {
         })
     }
 
-    /// Whom to wake after publishing the path of the current epoch: `Some(robot)` when it
-    /// planned and the next robot in the round's order is the only one that can act on it
-    /// now; `None` to wake everyone (the last planner, whose path completes the epoch,
-    /// re-sent or stuck records of a repair round, which arrive in any order, and rejoins).
-    pub fn successor(&self) -> Option<usize> {
-        if self.role != Role::Member {
-            return None;
-        }
-        self.successor_in_round()
-    }
-
-    /// [`Agent::successor`] whatever this process's role: before the first world sample, the
-    /// robot it will wake if it drives its robot.
-    pub fn successor_in_round(&self) -> Option<usize> {
-        let round = &self.gen.round;
-        let rank = round.order.iter().position(|&a| a == self.me)?;
-        let kept = self.gen.epoch > 0 && rank < round.keep_before;
-        if kept || round.stuck[self.me] {
-            return None;
-        }
-        round.order.get(rank + 1).copied()
-    }
-
-    /// The robots this one wakes when it publishes: the successor, which plans next, and
-    /// the one after it, which takes in this path while the successor plans (on the other
-    /// core), so that its own turn finds one path left to take in. Waking more robots
-    /// ahead (1, 2, 4, 8, ... places on) spreads the taking-in further but costs a wake-up
-    /// each (a pass costs ~0.1 ms on cold caches); measured on the warehouse it made the
-    /// chain slower (32 robots: 9.5 ms against 7.5 ms; 128: 150 ms against 80 ms), and so
-    /// did 1, 2, 8 (and 32) places on.
+    /// The robots this one wakes when it publishes its path of the current epoch: the next
+    /// two in the round's order that plan (kept and stuck robots of a round send their
+    /// records without waiting for anyone). The first plans next; the second takes in this
+    /// path while the first plans (on the other core), so that its own turn finds one path
+    /// left to take in. Empty when no robot after this one plans: this path may complete
+    /// the epoch, and every robot must hear of it (the caller then wakes everyone, as it
+    /// does for rejoins).
+    ///
+    /// A robot kept from the round before, or stuck, wakes the first planners of the round:
+    /// with one wake-up for everyone per record instead, a repair round of 256 robots began
+    /// with 256 x 256 wake-ups at once. Waking more robots ahead (1, 2, 4, 8, ... places on)
+    /// spreads the taking-in further but costs a wake-up each (a pass costs ~0.1 ms on cold
+    /// caches); measured on the warehouse it made the chain slower (32 robots: 9.5 ms
+    /// against 7.5 ms; 128: 150 ms against 80 ms), and so did 1, 2, 8 (and 32) places on.
     pub fn woken_on_publish(&self) -> Vec<usize> {
-        if self.successor_in_round().is_none() {
-            return Vec::new();
-        }
-        let order = &self.gen.round.order;
-        let Some(rank) = order.iter().position(|&a| a == self.me) else {
+        let round = &self.gen.round;
+        let Some(rank) = round.order.iter().position(|&a| a == self.me) else {
             return Vec::new();
         };
-        order.iter().skip(rank + 1).take(2).copied().collect()
+        let kept = |r: usize| self.gen.epoch > 0 && r < round.keep_before;
+        round
+            .order
+            .iter()
+            .enumerate()
+            .skip(rank + 1)
+            .filter(|&(r, &a)| !kept(r) && !round.stuck[a])
+            .map(|(_, &a)| a)
+            .take(2)
+            .collect()
     }
 
     /// Whether this robot plans first in the current round (nobody's path to wait for).

@@ -369,20 +369,22 @@ fn drive(
                     rejoin_base: p.rejoin_base,
                 };
                 paths_out.send_slice_quietly(header, &cells)?;
+                // A rejoin concerns everyone, and so does a path no planner comes after.
+                let targets = match agent.role() {
+                    Role::Member => agent.woken_on_publish(),
+                    _ => Vec::new(),
+                };
                 let mut rung = false;
-                if let Some(next) = agent.successor() {
-                    for r in agent.woken_on_publish() {
-                        // A repair round may have changed the order during this step.
-                        match open_bell(bus, &mut bells, r)? {
-                            Some(bell) => bell.ring()?,
-                            None => continue,
-                        }
-                        rung |= r == next;
+                for (i, &r) in targets.iter().enumerate() {
+                    match open_bell(bus, &mut bells, r)? {
+                        Some(bell) => bell.ring()?,
+                        None => continue,
                     }
+                    rung |= i == 0;
                 }
                 if !rung {
-                    // Last in the order, or the next robot's process has no doorbell yet
-                    // (it will take the path in when it starts): wake everyone.
+                    // Nobody plans after it, or the next planner's process has no doorbell
+                    // yet (it takes the path in when it starts): wake everyone.
                     paths_out.wake_all()?;
                 }
                 tracing::info!(
