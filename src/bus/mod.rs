@@ -686,6 +686,13 @@ impl Wake {
     pub fn fired(&self, index: usize) -> bool {
         index < 64 && self.fired & (1 << index) != 0
     }
+
+    fn mark_fired(&mut self, index: usize) {
+        self.notified = true;
+        if index < 64 {
+            self.fired |= 1 << index;
+        }
+    }
 }
 
 /// What the step of [`run_loop`] wants next.
@@ -754,10 +761,7 @@ where
                     if tick.as_ref().is_some_and(|t| id.has_event_from(t)) {
                         wake.ticked = true;
                     } else if let Some(i) = guards.iter().position(|g| id.has_event_from(g)) {
-                        wake.notified = true;
-                        if i < 64 {
-                            wake.fired |= 1 << i;
-                        }
+                        wake.mark_fired(i);
                     }
                     CallbackProgression::Continue
                 },
@@ -772,12 +776,7 @@ where
         // Consuming the pending events counts as their listener firing too: an event that
         // arrived after the wait returned is taken here, and the step must know of it.
         for (i, l) in listeners.iter().enumerate() {
-            let _ = l.try_wait(|_| {
-                wake.notified = true;
-                if i < 64 {
-                    wake.fired |= 1 << i;
-                }
-            });
+            let _ = l.try_wait(|_| wake.mark_fired(i));
         }
         if step(wake) == Flow::Stop {
             drop(keepalive);

@@ -266,6 +266,13 @@ pub struct BodyPose {
     pub _reserved: u32,
 }
 
+/// Whether a world sample names a driver for every body: the simulator has heard the process
+/// of every robot. The benchmarks' planning gate (`fleet-robot --wait-for-sim`) opens with
+/// the first such sample, and `fleet up --timings` measures from it.
+pub fn every_body_driven(bodies: &[BodyPose]) -> bool {
+    bodies.iter().all(|b| b.owner != 0)
+}
+
 /// A robot's wheel speeds for its own body.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[type_name("fleet::WheelCommand")]

@@ -8,9 +8,9 @@ use crate::control::Pose;
 use crate::map::Scenario;
 use crate::plan::PlanSettings;
 use crate::protocol::{
-    own_incarnation, validate_path, validate_status, validate_world, PathHeader, Phase, RunShape,
-    WheelCommand, WireCell, BODY_LOST, PATH_NO_PATH, PATH_REJOIN, WORLD_CLOCK_RUNNING,
-    WORLD_RUN_OVER,
+    every_body_driven, own_incarnation, validate_path, validate_status, validate_world, PathHeader,
+    Phase, RunShape, WheelCommand, WireCell, BODY_LOST, PATH_NO_PATH, PATH_REJOIN,
+    WORLD_CLOCK_RUNNING, WORLD_RUN_OVER,
 };
 use crate::robot::{Agent, BodyState, Role, WorldInfo};
 
@@ -333,7 +333,9 @@ fn drive(
                 open_bell(bus, &mut bells, next)?;
             }
             let held_off = planning_delay.is_some_and(|d| started.elapsed() < d);
-            gate_open |= world_known && world.bodies.iter().all(|b| b.owner != 0);
+            if !gate_open {
+                gate_open = world_known && every_body_driven(&world.bodies);
+            }
             if held_off || !gate_open {
                 let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= HEARTBEAT);
                 if heartbeat_due {

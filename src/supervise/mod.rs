@@ -228,9 +228,8 @@ pub fn up(
                 }
                 sim_time_s = h.sim_time_s;
                 run_over |= h.flags & WORLD_RUN_OVER != 0;
-                // The robots' planning gate (`--wait-for-sim`) opens with the first sample
-                // that names a driver for every body: the simulator has heard every robot.
-                if bodies.iter().all(|b| b.owner != 0) {
+                // The robots' planning gate (`--wait-for-sim`) opens with this sample.
+                if crate::protocol::every_body_driven(bodies) {
                     first_world.get_or_insert_with(Instant::now);
                 }
             })?;
