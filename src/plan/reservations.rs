@@ -146,14 +146,6 @@ impl ReservationTable {
         let Some((&last, _)) = path.split_last() else {
             return;
         };
-        // The slots of a path's cells lie all over the table and are mostly not in cache:
-        // reading them all first, in loads that do not depend on each other, has the memory
-        // fetch them in parallel, where the updates below would wait for one at a time.
-        let mut lengths = 0usize;
-        for &cell in path {
-            lengths += self.cells[cell as usize].intervals.len();
-        }
-        std::hint::black_box(lengths);
         for (t, &cell) in path.iter().enumerate() {
             self.occupy(cell, t as u32);
         }
@@ -193,8 +185,7 @@ impl ReservationTable {
 
     fn occupy(&mut self, cell: CellIndex, t: u32) {
         for c in self.footprint(cell, t).into_iter().flatten() {
-            // A path's own cell is free; seed separation's neighbours may be walls.
-            if c == cell || self.free[c as usize] {
+            if self.free[c as usize] {
                 self.block_at(c, t);
             }
         }
@@ -204,7 +195,7 @@ impl ReservationTable {
     fn occupy_from(&mut self, cell: CellIndex, t: u32) {
         // A robot parked from step 0 still claims its seed neighbourhood from step 1 on.
         for c in self.footprint(cell, t.max(1)).into_iter().flatten() {
-            if c == cell || self.free[c as usize] {
+            if self.free[c as usize] {
                 let from = if c == cell { t } else { t.max(1) };
                 self.block_from(c, from);
             }
