@@ -20,7 +20,8 @@ struct Args {
     /// This robot's id (1-based, scenario order).
     #[arg(long)]
     id: usize,
-    /// Plan only once the simulator is up (for benchmarks that start all robots first).
+    /// Plan only once the simulator has heard every robot (for benchmarks that start all
+    /// robots first and time the planning chain from one moment).
     #[arg(long)]
     wait_for_sim: bool,
     #[command(flatten)]
