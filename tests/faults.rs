@@ -408,7 +408,8 @@ fn a_short_pause_costs_time_and_a_long_one_is_handled_like_a_death() {
     assert_eq!(
         detail(&summary, 4, "restarts"),
         0,
-        "the same process came back"
+        "the same process came back; log:\n{}",
+        long.log()
     );
 }
 
