@@ -181,7 +181,6 @@ fn obstacles_from(obstacles: &[Vec<CellIndex>], offset: usize) -> Vec<Vec<CellIn
         .collect()
 }
 
-/// The cell whose square holds a body's centre, if it is on the map.
 /// One search whose result is unused, against what is reserved so far: it computes the
 /// robot's distance table and touches the search's memory, so that its turn in the planning
 /// chain is the search alone, not a fresh process's first page faults and allocations.
@@ -197,6 +196,7 @@ fn warm_up(
     plan_robot(instance, settings, table, avoid.as_deref(), me, workspace);
 }
 
+/// The cell whose square holds a body's centre, if it is on the map.
 fn cell_under(grid: &Grid, pose: Pose, cell_m: f64) -> Option<CellIndex> {
     let (x, y) = ((pose.x_m / cell_m).floor(), (pose.y_m / cell_m).floor());
     if x < 0.0 || y < 0.0 || x >= grid.width() as f64 || y >= grid.height() as f64 {
@@ -286,6 +286,17 @@ struct PartialTable {
     reserved: Vec<bool>,
 }
 
+impl PartialTable {
+    /// The table of `stamp` with nothing of the robots reserved yet.
+    fn empty(stamp: Stamp, instance: &Instance, settings: &PlanSettings, round: &Round) -> Self {
+        Self {
+            stamp,
+            table: reservations_for(instance, settings, round, []),
+            reserved: vec![false; instance.tasks.len()],
+        }
+    }
+}
+
 impl Agent {
     /// The agent of robot `id` (1-based) of `scenario`, run by the process `incarnation`.
     pub fn new(
@@ -367,21 +378,17 @@ impl Agent {
             frozen: &self.gen.frozen,
         };
         let round = &self.gen.round;
-        let table = reservations_for(&instance, &self.settings, round, []);
+        let partial = PartialTable::empty(stamp, &instance, &self.settings, round);
         warm_up(
             &instance,
             &self.settings,
             round,
             self.me,
-            &table,
+            &partial.table,
             &mut self.workspace,
         );
         self.warmed_up = true;
-        self.partial_table = Some(PartialTable {
-            stamp,
-            table,
-            reserved: vec![false; self.paths.len()],
-        });
+        self.partial_table = Some(partial);
     }
 
     /// 0-based index of this robot.
@@ -841,11 +848,7 @@ impl Agent {
             // its search, as in `plan_in_order`, not a rebuild from every path above it.
             let partial = match &mut self.partial_table {
                 Some(p) if p.stamp == stamp => p,
-                slot => slot.insert(PartialTable {
-                    stamp,
-                    table: reservations_for(&instance, &self.settings, round, []),
-                    reserved: vec![false; self.paths.len()],
-                }),
+                slot => slot.insert(PartialTable::empty(stamp, &instance, &self.settings, round)),
             };
             let mut complete = true;
             for (rank, &a) in above.iter().enumerate() {
