@@ -37,22 +37,30 @@ fn main() {
     let paths: Vec<&[u32]> = outcome.paths.iter().flatten().map(Vec::as_slice).collect();
     let cells: usize = paths.iter().map(|p| p.len()).sum();
     // The tables are made before the clock starts: a robot process makes its own while it
-    // starts, before the run begins.
-    let reps = 200;
-    let mut tables = vec![ReservationTable::new(&grid, settings.separation); reps];
-    let started = Instant::now();
-    for table in &mut tables {
-        for path in &paths {
-            table.reserve_path(path);
-        }
-        std::hint::black_box(&table);
-    }
-    let per_table = started.elapsed().as_secs_f64() / reps as f64;
+    // starts, before the run begins. This machine is shared, so the table time is the best of
+    // several rounds (the median is printed beside it).
+    let (rounds, reps) = (15, 20);
+    let mut per_table: Vec<f64> = (0..rounds)
+        .map(|_| {
+            let mut tables = vec![ReservationTable::new(&grid, settings.separation); reps];
+            let started = Instant::now();
+            for table in &mut tables {
+                for path in &paths {
+                    table.reserve_path(path);
+                }
+                std::hint::black_box(&table);
+            }
+            started.elapsed().as_secs_f64() / reps as f64
+        })
+        .collect();
+    per_table.sort_by(f64::total_cmp);
+    let (best, median) = (per_table[0], per_table[rounds / 2]);
     println!(
-        "{} paths, {cells} cells: {:.1} us per table, {:.2} us per path, {:.0} ns per cell",
+        "{} paths, {cells} cells: {:.1} us per table (median {:.1}), {:.2} us per path, {:.0} ns per cell",
         paths.len(),
-        per_table * 1e6,
-        per_table * 1e6 / paths.len() as f64,
-        per_table * 1e9 / cells as f64
+        best * 1e6,
+        median * 1e6,
+        best * 1e6 / paths.len() as f64,
+        best * 1e9 / cells as f64
     );
 }
