@@ -61,7 +61,13 @@ fn attack(args: &Args) -> Result<usize, String> {
     let n = scenario.robots.len();
     let grid = &scenario.grid;
     let shape = RunShape::new(n, grid);
-    let bus = Bus::<Ipc>::join(&config, "rogue", shape).map_err(|e| e.to_string())?;
+    let bus = Bus::<Ipc>::join(
+        &config,
+        "rogue",
+        shape,
+        fleet::protocol::expired_connections(true, shape),
+    )
+    .map_err(|e| e.to_string())?;
     let paths = bus.path_outlet().map_err(|e| e.to_string())?;
     let status = bus.status_outlet().map_err(|e| e.to_string())?;
     let wheels = bus.wheels_outlet().map_err(|e| e.to_string())?;

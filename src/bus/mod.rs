@@ -193,16 +193,28 @@ fn open_event<S: iceoryx2::service::Service>(
 }
 
 impl<S: iceoryx2::service::Service> Bus<S> {
-    /// Creates the node `node_name` with `config` and opens the run's services.
-    pub fn join(config: &Config, node_name: &str, shape: RunShape) -> Result<Self, BusError> {
+    /// Creates the node `node_name` with `config` and opens the run's services. `departing`
+    /// is how many publishers may leave with samples this node has not read yet, and keep
+    /// them readable ([`protocol::expired_connections`]).
+    pub fn join(
+        config: &Config,
+        node_name: &str,
+        shape: RunShape,
+        departing: usize,
+    ) -> Result<Self, BusError> {
         let node_error = |e: String| BusError::Node {
             name: node_name.to_string(),
             reason: e,
         };
         let name = NodeName::new(node_name).map_err(|e| node_error(reason(e)))?;
+        let mut config = config.clone();
+        config
+            .defaults
+            .publish_subscribe
+            .subscriber_expired_connection_buffer = departing;
         let node = NodeBuilder::new()
             .name(&name)
-            .config(config)
+            .config(&config)
             .create::<S>()
             .map_err(|e| node_error(reason(e)))?;
         let events = [
@@ -828,8 +840,8 @@ mod tests {
     #[test]
     fn a_path_sent_by_one_node_wakes_and_reaches_another() {
         let cfg = config(&format!("unit-path-{}", std::process::id()));
-        let a = Bus::<Local>::join(&cfg, "robot-1", SHAPE).unwrap();
-        let b = Bus::<Local>::join(&cfg, "robot-2", SHAPE).unwrap();
+        let a = Bus::<Local>::join(&cfg, "robot-1", SHAPE, 4).unwrap();
+        let b = Bus::<Local>::join(&cfg, "robot-2", SHAPE, 4).unwrap();
         let inlet = b.path_inlet().unwrap();
         let outlet = a.path_outlet().unwrap();
         let cells = [WireCell { x: 1, y: 1 }, WireCell { x: 2, y: 1 }];
@@ -854,8 +866,8 @@ mod tests {
     #[test]
     fn a_wake_says_which_listener_fired() {
         let cfg = config(&format!("unit-fired-{}", std::process::id()));
-        let a = Bus::<Local>::join(&cfg, "robot-1", SHAPE).unwrap();
-        let b = Bus::<Local>::join(&cfg, "robot-2", SHAPE).unwrap();
+        let a = Bus::<Local>::join(&cfg, "robot-1", SHAPE, 4).unwrap();
+        let b = Bus::<Local>::join(&cfg, "robot-2", SHAPE, 4).unwrap();
         let paths = b.path_inlet().unwrap();
         let doorbell = b.doorbell_listener(2).unwrap();
         a.doorbell(2)
@@ -887,7 +899,7 @@ mod tests {
     #[test]
     fn a_late_subscriber_gets_the_history_after_update_connections() {
         let cfg = config(&format!("unit-late-{}", std::process::id()));
-        let a = Bus::<Local>::join(&cfg, "robot-1", SHAPE).unwrap();
+        let a = Bus::<Local>::join(&cfg, "robot-1", SHAPE, 4).unwrap();
         let outlet = a.status_outlet().unwrap();
         let status = StatusMessage {
             robot: 1,
@@ -895,7 +907,7 @@ mod tests {
             ..StatusMessage::default()
         };
         outlet.send(status).unwrap();
-        let b = Bus::<Local>::join(&cfg, "robot-2", SHAPE).unwrap();
+        let b = Bus::<Local>::join(&cfg, "robot-2", SHAPE, 4).unwrap();
         let inlet = b.status_inlet().unwrap();
         outlet.update_connections().unwrap();
         let mut got = Vec::new();
@@ -906,7 +918,7 @@ mod tests {
     #[test]
     fn a_path_longer_than_the_limit_is_refused() {
         let cfg = config(&format!("unit-long-{}", std::process::id()));
-        let a = Bus::<Local>::join(&cfg, "robot-1", SHAPE).unwrap();
+        let a = Bus::<Local>::join(&cfg, "robot-1", SHAPE, 4).unwrap();
         let outlet = a.path_outlet().unwrap();
         let cells = [WireCell::default(); 9];
         assert!(outlet.send_slice(PathHeader::default(), &cells).is_err());
@@ -915,7 +927,7 @@ mod tests {
     #[test]
     fn the_idle_timeout_calls_the_step_without_events() {
         let cfg = config(&format!("unit-idle-{}", std::process::id()));
-        let a = Bus::<Local>::join(&cfg, "sim", SHAPE).unwrap();
+        let a = Bus::<Local>::join(&cfg, "sim", SHAPE, 4).unwrap();
         let inlet = a.wheels_inlet().unwrap();
         let mut calls = 0;
         run_loop(

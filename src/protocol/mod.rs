@@ -100,6 +100,23 @@ pub struct ServiceSettings {
 /// (a monitor, a by-hand observer, a restarted process whose old node is not yet cleaned up).
 pub const EXTRA_NODES: usize = 8;
 
+/// How many publishers that left with samples still unread a process's subscribers keep until
+/// it has read them (iceoryx2's expired-connection buffer; beyond it the oldest unread samples
+/// of a departed publisher are dropped, with a warning). iceoryx2's default of 128 costs a
+/// subscriber ~3.6 KiB of heap for every slot, on top of one slot per possible publisher:
+/// 0.45 MiB for each of a robot process's three subscribers (a tenth of its RSS at 128
+/// robots). Robots leave one at a time while the run goes on (a death, a restart), and at its
+/// end a robot stops reading before it leaves (`WORLD_RUN_OVER`), so a robot process keeps a
+/// few; the simulator and the supervisor read everyone's last words, and keep a slot for
+/// every robot.
+pub fn expired_connections(robot_process: bool, shape: RunShape) -> usize {
+    if robot_process {
+        4
+    } else {
+        shape.robots + EXTRA_NODES
+    }
+}
+
 /// The one place service settings come from. Paths and status keep a history of 1 so that a
 /// robot that starts (or restarts) late still gets every current plan and status (paths keep
 /// the last four epochs of each robot); the world

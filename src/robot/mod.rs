@@ -35,6 +35,7 @@
 pub mod execute;
 
 use std::collections::{BTreeMap, HashMap};
+use std::time::Instant;
 
 use crate::control::{Pose, WheelSpeeds};
 use crate::map::{Cell, CellIndex, Grid, Scenario, Task};
@@ -276,6 +277,18 @@ pub struct Agent {
     partial_table: Option<PartialTable>,
     /// Whether the process has run its warm-up search (see `plan_if_ready`).
     warmed_up: bool,
+    /// Where the planning step of the last path this robot planned went.
+    last_planning: PlanningTime,
+}
+
+/// Where a robot's planning step went, for the log line of the path it published: taking in
+/// the paths above it that were still unreserved at its turn, and its own search.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PlanningTime {
+    /// Paths reserved in the step that planned (the rest were taken in while waiting).
+    pub reserved_at_turn: u32,
+    pub reserve_us: u64,
+    pub search_us: u64,
 }
 
 /// A reservation table under construction for one stamp.
@@ -356,6 +369,7 @@ impl Agent {
             my_rejoin: None,
             partial_table: None,
             warmed_up: false,
+            last_planning: PlanningTime::default(),
         })
     }
 
@@ -851,6 +865,8 @@ impl Agent {
                 slot => slot.insert(PartialTable::empty(stamp, &instance, &self.settings, round)),
             };
             let mut complete = true;
+            let reserving = Instant::now();
+            let mut reserved_now = 0;
             for (rank, &a) in above.iter().enumerate() {
                 // Mirrors `plan_in_order`: kept robots are reserved as they are (a stuck one
                 // as its start); of the rest, stuck robots are already static in the table.
@@ -862,6 +878,7 @@ impl Agent {
                         let cells = (!p.no_path).then_some(p.cells.as_slice());
                         reserve_outcome(&mut partial.table, &instance, a, cells);
                         partial.reserved[a] = true;
+                        reserved_now += 1;
                     }
                     None => complete = false,
                 }
@@ -880,6 +897,8 @@ impl Agent {
                 }
                 return None;
             }
+            let reserve_us = reserving.elapsed().as_micros() as u64;
+            let searching = Instant::now();
             let table = &partial.table;
             let avoid = rpp_avoid(&instance, &self.settings, round, self.me);
             // As in `plan_in_order`: a repair round keeps the round before's path when it
@@ -898,6 +917,11 @@ impl Agent {
                 previous.as_deref(),
                 &mut self.workspace,
             );
+            self.last_planning = PlanningTime {
+                reserved_at_turn: reserved_now,
+                reserve_us,
+                search_us: searching.elapsed().as_micros() as u64,
+            };
             match outcome.path {
                 Some(cells) => OutgoingPath {
                     stamp,
@@ -1182,6 +1206,11 @@ impl Agent {
             .map(|(_, &a)| a)
             .take(2)
             .collect()
+    }
+
+    /// Where the planning step of the last path this robot planned went.
+    pub fn last_planning(&self) -> PlanningTime {
+        self.last_planning
     }
 
     /// Whether this robot plans first in the current round (nobody's path to wait for).

@@ -73,7 +73,12 @@ pub fn run(options: &RobotOptions) -> Result<u8, RuntimeError> {
     agent.prepare();
     let (_ns, config) = enter_run(&options.run)?;
     let shape = RunShape::new(scenario.robots.len(), &scenario.grid);
-    let bus = Bus::<Ipc>::join(&config, &robot_node_name(options.id, incarnation), shape)?;
+    let bus = Bus::<Ipc>::join(
+        &config,
+        &robot_node_name(options.id, incarnation),
+        shape,
+        crate::protocol::expired_connections(true, shape),
+    )?;
     let phase = drive(&bus, &scenario, &mut agent, options)?;
     Ok(match phase {
         Phase::Arrived | Phase::NoPath => 0,
@@ -238,7 +243,11 @@ fn drive(
             // drives which body and what generation the run is in.
             let world_known = !world.bodies.is_empty();
             let generation = world.header.generation;
-            if world_known && !light {
+            // Once the run is over nothing more is read: the other robots are leaving, and a
+            // drain would find their departures with their last samples unread (which the
+            // few expired-connection slots of a robot process cannot hold for everyone).
+            let run_over = world.header.flags & WORLD_RUN_OVER != 0;
+            if world_known && !light && !run_over {
                 paths_in.drain(|header, cells| {
                     let r = (header.robot as usize).wrapping_sub(1);
                     let newest = (r < n).then(|| agent.newest_stamp_of(r)).flatten();
@@ -267,7 +276,7 @@ fn drive(
             // Statuses matter for driving and for a new generation's start cells; a robot
             // that waits only for the paths above it leaves them queued (the queues keep
             // the newest).
-            if world_known && !light && !agent.awaits_paths() {
+            if world_known && !light && !run_over && !agent.awaits_paths() {
                 status_in.drain(|s| {
                     // First the message itself, then who sent it, then whether it is news.
                     let status = match validate_status(&s, grid, n, None) {
@@ -396,6 +405,9 @@ fn drive(
                     cells = cells.len(),
                     no_path = p.no_path,
                     planning_us = step_us,
+                    reserved_at_turn = agent.last_planning().reserved_at_turn,
+                    reserve_us = agent.last_planning().reserve_us,
+                    search_us = agent.last_planning().search_us,
                     "published a path"
                 );
             }
@@ -422,7 +434,7 @@ fn drive(
                 }
                 last_status_wall = Some(Instant::now());
             }
-            if world.header.flags & WORLD_RUN_OVER != 0 {
+            if run_over {
                 return Ok(Flow::Stop);
             }
             if let Some(t) = last_world_wall.filter(|t| t.elapsed() > SIM_SILENCE) {

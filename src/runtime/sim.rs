@@ -113,7 +113,12 @@ pub fn run(options: &SimOptions) -> Result<SimResult, RuntimeError> {
     let scenario = load_scenario(options.config.as_deref())?;
     let (_ns, config) = enter_run(&options.run)?;
     let shape = RunShape::new(scenario.robots.len(), &scenario.grid);
-    let bus = Bus::<Ipc>::join(&config, "sim", shape)?;
+    let bus = Bus::<Ipc>::join(
+        &config,
+        "sim",
+        shape,
+        crate::protocol::expired_connections(false, shape),
+    )?;
     let result = simulate(&bus, &scenario, options)?;
     if let Some(path) = &options.result {
         let text = serde_json::to_string_pretty(&result).unwrap_or_default();

@@ -128,7 +128,12 @@ pub fn up(
     let config = ns.enter()?;
     let n = scenario.robots.len();
     let shape = RunShape::new(n, &scenario.grid);
-    let bus = Bus::<Ipc>::join(&config, "supervisor", shape)?;
+    let bus = Bus::<Ipc>::join(
+        &config,
+        "supervisor",
+        shape,
+        crate::protocol::expired_connections(false, shape),
+    )?;
     let status_in = bus.status_inlet()?;
     let world_in = bus.world_inlet()?;
     let paths_in = bus.path_inlet()?;
