@@ -18,6 +18,12 @@ use super::{enter_run, load_scenario, log_rejected, RuntimeError, Validation, Wo
 
 /// A status goes out at least this often (wall time), so that a live robot is seen as live.
 const HEARTBEAT: Duration = Duration::from_millis(100);
+/// The heartbeat while the clock holds (planning before the run, repair rounds). The
+/// simulator then counts silence as a loss only after its start-up grace (20 s or more) and
+/// finds a dead process by its node at once, while every heartbeat goes to every robot's
+/// queue: with 256 robots, 100 ms heartbeats are 650,000 deliveries a second on the cores
+/// the planning chain needs.
+const HEARTBEAT_HOLDING: Duration = Duration::from_secs(1);
 /// Without a world sample for this long (wall time) after the first, the simulator is gone
 /// (it publishes at least ten times a second, also while the clock holds).
 const SIM_SILENCE: Duration = Duration::from_secs(1);
@@ -329,6 +335,11 @@ fn drive(
             }
             let now_s = world.header.sim_time_s;
             let running = world.header.flags & WORLD_CLOCK_RUNNING != 0;
+            let heartbeat_every = if running {
+                HEARTBEAT
+            } else {
+                HEARTBEAT_HOLDING
+            };
             let due = last_control_s.is_none_or(|t| now_s - t >= 0.5 * control_period_s);
             let pose = (fresh_world && running && due).then(|| {
                 let b = world.bodies[me - 1];
@@ -346,7 +357,7 @@ fn drive(
                 gate_open = world_known && every_body_driven(&world.bodies);
             }
             if held_off || !gate_open {
-                let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= HEARTBEAT);
+                let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= heartbeat_every);
                 if heartbeat_due {
                     heartbeat += 1;
                     status_out.send_quietly(agent.status(heartbeat, now_s).to_wire(grid))?;
@@ -420,7 +431,7 @@ fn drive(
                     sim_time_s: now_s,
                 })?;
             }
-            let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= HEARTBEAT);
+            let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= heartbeat_every);
             if actions.status_changed || heartbeat_due {
                 heartbeat += 1;
                 let status = agent.status(heartbeat, now_s).to_wire(grid);
