@@ -387,6 +387,15 @@ fn a_short_pause_costs_time_and_a_long_one_is_handled_like_a_death() {
     assert_outcome(&short, &summary, &[]);
     assert_eq!(code, 0, "log:\n{}", short.log());
     assert_eq!(detail(&summary, 4, "times_lost"), 0);
+    // The clock waited for it (the lockstep grace is the failure timeout): nobody drove on
+    // while its body was held still.
+    assert!(
+        !short
+            .log()
+            .contains("no wheel command within the lockstep grace"),
+        "log:\n{}",
+        short.log()
+    );
 
     // Long: paused until the simulator declares it lost; once woken it finds its body lost,
     // and rejoins from where the body stands.

@@ -28,10 +28,15 @@ const LINGER: Duration = Duration::from_millis(300);
 /// The clock steps in lockstep with the robots: a tick follows only when every robot still
 /// driving has answered the last world sample with a wheel command, so a robot process that
 /// the OS runs late (a loaded machine, hundreds of processes on two cores) slows the run
-/// instead of drifting behind its neighbours. A robot that has not answered after this much
-/// wall time (hung, paused or dead) no longer holds the clock; its body runs on its last
-/// command until the watchdog stops it.
-const LOCKSTEP_GRACE: Duration = Duration::from_millis(250);
+/// instead of drifting behind its neighbours. The clock waits for a late robot as long as the
+/// robot could be silent without being declared lost (the failure timeout, at least this
+/// long): had it stopped only the late body and let the others drive on, robots of a
+/// rotation (each entering the next one's cell in the same step, as their plan has them)
+/// would drive into a member held still — a 256-robot run on two cores, where a process is
+/// sometimes not run for more than the 250 ms this grace once was, ended with 27 collisions.
+/// A robot that has not answered by then (hung or paused, and lost or about to be) no longer
+/// holds the clock, and its wheels are stopped for the tick.
+const LOCKSTEP_GRACE_MIN: Duration = Duration::from_millis(250);
 /// A robot not heard from for this long is suspect: the simulator looks for its process among
 /// iceoryx2's dead nodes (robots send a status at least every 100 ms).
 const SUSPECT_AFTER: Duration = Duration::from_millis(200);
@@ -266,6 +271,7 @@ fn simulate(
     let mut last_node_check: Option<Instant> = None;
     let sim_started = Instant::now();
     let startup_grace = (2 * options.failure_timeout).max(STARTUP_GRACE_MIN);
+    let lockstep_grace = options.failure_timeout.max(LOCKSTEP_GRACE_MIN);
 
     let outcome = run_until_error(
         &[
@@ -530,13 +536,19 @@ fn simulate(
             let step_now = running
                 && over_since.is_none()
                 && since_step >= interval
-                && (all_answered || since_step >= LOCKSTEP_GRACE);
+                && (all_answered || since_step >= lockstep_grace);
             if step_now {
-                // A driving robot that has not answered the last sample (paused, hung, or run
-                // late by the OS) must not drive on its old command: stop its wheels for
+                // A driving robot that has not answered the last sample within the grace
+                // (paused or hung) must not drive on its old command: stop its wheels for
                 // this tick. Its next command drives it again.
                 for i in (0..n).filter(|&i| driving(i)) {
                     if answered_s[i] < world.time_s() - 1e-9 {
+                        tracing::warn!(
+                            robot = i + 1,
+                            waited_s = since_step.as_secs_f64(),
+                            "no wheel command within the lockstep grace; the clock goes on \
+                             with this robot's wheels stopped"
+                        );
                         world.stop(i);
                     }
                 }
