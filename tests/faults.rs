@@ -5,235 +5,41 @@
 //! and waits for conditions (log lines, processes) with generous deadlines, never for a fixed
 //! time; a guard kills every process of the run and removes its files, also on failure.
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::{Duration, Instant};
+use std::process::Command;
+use std::time::Duration;
 
 use fleet::bus::RunNamespace;
 
-const FLEET: &str = env!("CARGO_BIN_EXE_fleet");
+mod common;
+use common::{repo, signal, Run, DEADLINE};
+
 const FLEET_ROGUE: &str = env!("CARGO_BIN_EXE_fleet-rogue");
-/// Only stops a hung test; runs take seconds.
-const DEADLINE: Duration = Duration::from_secs(240);
+
 const CITY: &str = "configs/random-32-32-10-32.toml";
-/// Fault events at info level, the rest at warn.
+/// The simulator's info lines say who was declared lost and why; the rest only warnings.
 const LOG_FILTER: &str = "warn,fleet::runtime::sim=info";
 
-fn repo(path: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
+/// How the fault tests start a run: a config of the repository at a speed, the summary in
+/// the run's directory, the simulator's log lines, and `env`.
+trait FaultRun {
+    fn up(&mut self, config: &str, speed: &str, extra: &[&str], env: &[(&str, &str)]);
 }
 
-/// The processes whose command line holds `--run NAME` (and `extra`, if given), by pid.
-fn processes_of(run: &str, extra: &[&str]) -> Vec<u32> {
-    let mut pids = Vec::new();
-    let Ok(dir) = std::fs::read_dir("/proc") else {
-        return pids;
-    };
-    for entry in dir.flatten() {
-        let Some(pid) = entry
-            .file_name()
-            .to_str()
-            .and_then(|s| s.parse::<u32>().ok())
-        else {
-            continue;
-        };
-        let Ok(raw) = std::fs::read(entry.path().join("cmdline")) else {
-            continue;
-        };
-        let args: Vec<&[u8]> = raw.split(|&b| b == 0).collect();
-        let has_run = args
-            .windows(2)
-            .any(|w| w[0] == b"--run" && w[1] == run.as_bytes());
-        let has_extra = extra.is_empty()
-            || args
-                .windows(extra.len())
-                .any(|w| w.iter().zip(extra).all(|(a, b)| *a == b.as_bytes()));
-        let is_program = |name: &str| args.first().is_some_and(|a| a.ends_with(name.as_bytes()));
-        if has_run && has_extra && !is_program("fleet-rogue") {
-            pids.push(pid);
-        }
-    }
-    pids
-}
-
-fn signal(pid: u32, sig: libc::c_int) {
-    // SAFETY: kill(2) has no memory effects; a stale pid only makes it fail.
-    unsafe {
-        libc::kill(pid as libc::pid_t, sig);
-    }
-}
-
-/// One test's run of `fleet up`: unique name and directory, stderr in a file; on drop it
-/// kills the supervisor and every process of the run and removes the run's files.
-struct Run {
-    name: String,
-    base: PathBuf,
-    child: Option<Child>,
-}
-
-impl Run {
-    fn new(test: &str) -> Self {
-        static COUNTER: AtomicUsize = AtomicUsize::new(0);
-        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let name = format!("f-{test}-{}-{n}", std::process::id());
-        let base = std::env::temp_dir().join(format!("fleet-fault-{}-{n}", std::process::id()));
-        std::fs::create_dir_all(&base).unwrap();
-        Self {
-            name,
-            base,
-            child: None,
-        }
-    }
-
-    fn file(&self, name: &str) -> PathBuf {
-        self.base.join(name)
-    }
-
-    /// Starts `fleet up CONFIG --speed SPEED --summary … extra…` with `env`.
+impl FaultRun for Run {
     fn up(&mut self, config: &str, speed: &str, extra: &[&str], env: &[(&str, &str)]) {
-        let log = std::fs::File::create(self.file("up.log")).unwrap();
-        let mut cmd = Command::new(FLEET);
-        cmd.arg("up")
-            .arg(repo(config))
-            .args(["--speed", speed, "--run", &self.name, "--summary"])
-            .arg(self.file("summary.json"))
-            .args(extra)
-            .env("FLEET_RUN_DIR", &self.base)
-            .env("RUST_LOG", LOG_FILTER)
-            .stdout(Stdio::null())
-            .stderr(log);
-        for (k, v) in env {
-            cmd.env(k, v);
-        }
-        self.child = Some(cmd.spawn().unwrap());
-    }
-
-    fn log(&self) -> String {
-        std::fs::read_to_string(self.file("up.log")).unwrap_or_default()
-    }
-
-    /// Waits until the log has a line for which `pred` holds.
-    fn wait_for_line(&self, what: &str, pred: impl Fn(&str) -> bool) {
-        let started = Instant::now();
-        while !self.log().lines().any(&pred) {
-            assert!(
-                started.elapsed() < DEADLINE,
-                "no log line {what} in time; log:\n{}",
-                self.log()
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    }
-
-    /// Waits until the robots are moving (the supervisor's progress says so).
-    fn wait_until_moving(&self) {
-        self.wait_for_line("with robots moving", |l| {
-            l.contains("fleet up: planned")
-                && l.split("moving ")
-                    .nth(1)
-                    .and_then(|r| r.split(',').next())
-                    .and_then(|m| m.trim().parse::<usize>().ok())
-                    .is_some_and(|m| m > 0)
-        });
-    }
-
-    /// The live process of robot `id` (waits for it to exist).
-    fn robot_pid(&self, id: usize) -> u32 {
-        let id = id.to_string();
-        let started = Instant::now();
-        loop {
-            if let Some(&pid) = processes_of(&self.name, &["--id", &id]).first() {
-                return pid;
-            }
-            assert!(started.elapsed() < DEADLINE, "robot {id} never started");
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-
-    fn sim_pid(&self) -> u32 {
-        let started = Instant::now();
-        loop {
-            let sims: Vec<u32> = processes_of(&self.name, &[])
-                .into_iter()
-                .filter(|pid| {
-                    std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| {
-                        c.split(|&b| b == 0)
-                            .next()
-                            .is_some_and(|a| a.ends_with(b"fleet-sim"))
-                    })
-                })
-                .collect();
-            if let Some(&pid) = sims.first() {
-                return pid;
-            }
-            assert!(started.elapsed() < DEADLINE, "the simulator never started");
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-
-    /// Waits for `fleet up` to end; returns its exit code.
-    fn wait(&mut self) -> i32 {
-        let child = self.child.as_mut().unwrap();
-        let started = Instant::now();
-        loop {
-            if let Some(status) = child.try_wait().unwrap() {
-                return status.code().unwrap_or(-1);
-            }
-            assert!(
-                started.elapsed() < DEADLINE,
-                "the run did not end in time; log:\n{}",
-                self.log()
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    fn summary(&self) -> serde_json::Value {
-        let text = std::fs::read_to_string(self.file("summary.json"))
-            .unwrap_or_else(|e| panic!("no summary ({e}); log:\n{}", self.log()));
-        serde_json::from_str(&text).unwrap()
-    }
-
-    /// Waits until no process of the run is left.
-    fn wait_for_no_processes(&self, within: Duration) -> bool {
-        let started = Instant::now();
-        while !processes_of(&self.name, &[]).is_empty() {
-            if started.elapsed() > within {
-                return false;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        true
-    }
-
-    fn shm_files(&self) -> usize {
-        let ns = RunNamespace::in_base(&self.base, &self.name).unwrap();
-        std::fs::read_dir("/dev/shm")
-            .map(|d| {
-                d.flatten()
-                    .filter(|e| e.file_name().to_string_lossy().starts_with(&ns.prefix))
-                    .count()
-            })
-            .unwrap_or(0)
-    }
-}
-
-impl Drop for Run {
-    fn drop(&mut self) {
-        if let Some(child) = &mut self.child {
-            let _ = child.kill();
-            let _ = child.wait();
-        }
-        for pid in processes_of(&self.name, &[]) {
-            signal(pid, libc::SIGCONT);
-            signal(pid, libc::SIGKILL);
-        }
-        let _ = self.wait_for_no_processes(Duration::from_secs(10));
-        if let Ok(ns) = RunNamespace::in_base(&self.base, &self.name) {
-            ns.remove();
-        }
-        let _ = std::fs::remove_dir_all(&self.base);
+        let config = repo(config);
+        let summary = self.file("summary.json");
+        let mut args = vec![
+            config.to_str().unwrap(),
+            "--speed",
+            speed,
+            "--summary",
+            summary.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let mut env = env.to_vec();
+        env.push(("RUST_LOG", LOG_FILTER));
+        self.start(&args, &env);
     }
 }
 
@@ -290,7 +96,7 @@ fn a_robot_killed_while_the_robots_below_it_wait_for_its_path_is_planned_around(
         "nobody is lost before the kill"
     );
     signal(pid, libc::SIGKILL);
-    let code = run.wait();
+    let code = run.wait().code().unwrap_or(-1);
     let summary = run.summary();
     assert_outcome(&run, &summary, &[5]);
     assert_eq!(code, 1, "a lost robot is a failure");
@@ -305,7 +111,7 @@ fn a_robot_killed_while_moving_is_restarted_and_rejoins() {
     run.up(CITY, "10", &[], &[]);
     run.wait_until_moving();
     signal(run.robot_pid(7), libc::SIGKILL);
-    let code = run.wait();
+    let code = run.wait().code().unwrap_or(-1);
     let summary = run.summary();
     assert_outcome(&run, &summary, &[]);
     assert_eq!(code, 0, "log:\n{}", run.log());
@@ -324,7 +130,7 @@ fn two_robots_killed_at_once_are_both_restarted() {
     let (a, b) = (run.robot_pid(3), run.robot_pid(12));
     signal(a, libc::SIGKILL);
     signal(b, libc::SIGKILL);
-    let code = run.wait();
+    let code = run.wait().code().unwrap_or(-1);
     let summary = run.summary();
     assert_outcome(&run, &summary, &[]);
     assert_eq!(code, 0, "log:\n{}", run.log());
@@ -349,7 +155,7 @@ fn the_same_robot_killed_twice_comes_back_twice() {
     let second = run.robot_pid(9);
     assert_ne!(first, second);
     signal(second, libc::SIGKILL);
-    let code = run.wait();
+    let code = run.wait().code().unwrap_or(-1);
     let summary = run.summary();
     assert_outcome(&run, &summary, &[]);
     assert_eq!(code, 0, "log:\n{}", run.log());
@@ -364,7 +170,7 @@ fn a_robot_killed_with_restarts_disabled_stays_frozen_and_the_rest_arrive() {
     run.up(CITY, "10", &["--restart", "never"], &[]);
     run.wait_until_moving();
     signal(run.robot_pid(2), libc::SIGKILL);
-    let code = run.wait();
+    let code = run.wait().code().unwrap_or(-1);
     let summary = run.summary();
     assert_outcome(&run, &summary, &[2]);
     assert_eq!(code, 1);
@@ -382,7 +188,7 @@ fn a_short_pause_costs_time_and_a_long_one_is_handled_like_a_death() {
     signal(pid, libc::SIGSTOP);
     std::thread::sleep(Duration::from_millis(500));
     signal(pid, libc::SIGCONT);
-    let code = short.wait();
+    let code = short.wait().code().unwrap_or(-1);
     let summary = short.summary();
     assert_outcome(&short, &summary, &[]);
     assert_eq!(code, 0, "log:\n{}", short.log());
@@ -408,7 +214,7 @@ fn a_short_pause_costs_time_and_a_long_one_is_handled_like_a_death() {
         l.contains("robot lost (silent") && l.contains("robot=4")
     });
     signal(pid, libc::SIGCONT);
-    let code = long.wait();
+    let code = long.wait().code().unwrap_or(-1);
     let summary = long.summary();
     assert_outcome(&long, &summary, &[]);
     assert_eq!(code, 0, "log:\n{}", long.log());
@@ -428,7 +234,7 @@ fn a_killed_simulator_stops_every_process_with_an_error() {
     run.up(CITY, "10", &[], &[]);
     run.wait_until_moving();
     signal(run.sim_pid(), libc::SIGKILL);
-    let code = run.wait();
+    let code = run.wait().code().unwrap_or(-1);
     assert_eq!(code, 1);
     let log = run.log();
     assert!(log.contains("the simulator failed"), "log:\n{log}");
@@ -490,7 +296,7 @@ fn a_rogue_publisher_is_rejected_by_every_receiver() {
         "{}",
         String::from_utf8_lossy(&rogue.stderr)
     );
-    let code = run.wait();
+    let code = run.wait().code().unwrap_or(-1);
     let summary = run.summary();
     assert_outcome(&run, &summary, &[]);
     assert_eq!(code, 0, "log:\n{}", run.log());
@@ -520,7 +326,7 @@ fn two_runs_of_one_config_at_once_do_not_see_each_other() {
     a.up("configs/maze1.toml", "10", &[], &[]);
     b.up("configs/maze1.toml", "10", &[], &[]);
     for run in [&mut a, &mut b] {
-        let code = run.wait();
+        let code = run.wait().code().unwrap_or(-1);
         let summary = run.summary();
         assert_outcome(run, &summary, &[]);
         assert_eq!(code, 0, "log:\n{}", run.log());

@@ -3,100 +3,12 @@
 //! iceoryx2 prefix and root path), so the tests run in parallel; a guard kills what a test
 //! started and removes the run's shared memory, also when the test fails.
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::{Duration, Instant};
+use std::process::Command;
 
-use fleet::bus::RunNamespace;
+mod common;
+use common::{repo, Run, FLEET};
 
-const FLEET: &str = env!("CARGO_BIN_EXE_fleet");
 const FLEET_ROBOT: &str = env!("CARGO_BIN_EXE_fleet-robot");
-/// Runs take seconds; the deadline only stops a hung test.
-const DEADLINE: Duration = Duration::from_secs(300);
-
-fn repo(path: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
-}
-
-/// One test's run: a unique name and base directory; kills and cleans up on drop.
-struct Run {
-    name: String,
-    base: PathBuf,
-    child: Option<Child>,
-}
-
-impl Run {
-    fn new(test: &str) -> Self {
-        static COUNTER: AtomicUsize = AtomicUsize::new(0);
-        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let name = format!("t-{test}-{}-{n}", std::process::id());
-        let base = std::env::temp_dir().join(format!("fleet-test-{}-{n}", std::process::id()));
-        std::fs::create_dir_all(&base).unwrap();
-        Self {
-            name,
-            base,
-            child: None,
-        }
-    }
-
-    fn file(&self, name: &str) -> PathBuf {
-        self.base.join(name)
-    }
-
-    /// Starts `fleet up` with `args` in this run's namespace.
-    fn up(&mut self, args: &[&str]) -> &mut Self {
-        let child = Command::new(FLEET)
-            .arg("up")
-            .args(args)
-            .arg("--run")
-            .arg(&self.name)
-            .env("FLEET_RUN_DIR", &self.base)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        self.child = Some(child);
-        self
-    }
-
-    /// Waits for the run to end, up to [`DEADLINE`]; returns its exit status and stderr.
-    fn wait(&mut self) -> (ExitStatus, String) {
-        let child = self.child.as_mut().unwrap();
-        let started = Instant::now();
-        let status = loop {
-            if let Some(status) = child.try_wait().unwrap() {
-                break status;
-            }
-            assert!(started.elapsed() < DEADLINE, "the run did not end in time");
-            std::thread::sleep(Duration::from_millis(20));
-        };
-        let mut stderr = String::new();
-        use std::io::Read;
-        if let Some(mut e) = child.stderr.take() {
-            e.read_to_string(&mut stderr).unwrap();
-        }
-        (status, stderr)
-    }
-
-    fn summary(&self) -> serde_json::Value {
-        let text = std::fs::read_to_string(self.file("summary.json")).unwrap();
-        serde_json::from_str(&text).unwrap()
-    }
-}
-
-impl Drop for Run {
-    fn drop(&mut self) {
-        if let Some(child) = &mut self.child {
-            let _ = child.kill();
-            let _ = child.wait();
-        }
-        if let Ok(ns) = RunNamespace::in_base(&self.base, &self.name) {
-            ns.remove();
-        }
-        let _ = std::fs::remove_dir_all(&self.base);
-    }
-}
 
 /// Runs `config` at a high speed; returns the exit code and the summary.
 fn run_config(test: &str, config: &str, extra: &[&str]) -> (i32, serde_json::Value, Run) {
@@ -114,18 +26,14 @@ fn run_config(test: &str, config: &str, extra: &[&str]) -> (i32, serde_json::Val
         trace.to_str().unwrap(),
     ];
     args.extend_from_slice(extra);
-    run.up(&args);
-    let (status, stderr) = run.wait();
-    let code = status.code().unwrap_or(-1);
+    run.start(&args, &[]);
+    let code = run.wait().code().unwrap_or(-1);
+    let stderr = run.log();
     assert!(
         run.file("summary.json").exists(),
         "no summary; exit {code}; stderr:\n{stderr}"
     );
-    let ns = RunNamespace::in_base(&run.base, &run.name).unwrap();
-    assert!(
-        ns.shm_files().is_empty(),
-        "fleet up left shared memory behind"
-    );
+    assert_eq!(run.shm_files(), 0, "fleet up left shared memory behind");
     let summary = run.summary();
     (code, summary, run)
 }
@@ -272,8 +180,9 @@ fn warehouse_64_robots_arrive_without_collision() {
 fn bad_input_is_one_line_and_exit_2() {
     let mut run = Run::new("bad");
     let missing = run.file("missing.toml");
-    run.up(&[missing.to_str().unwrap()]);
-    let (status, stderr) = run.wait();
+    run.start(&[missing.to_str().unwrap()], &[]);
+    let status = run.wait();
+    let stderr = run.log();
     assert_eq!(status.code(), Some(2), "{stderr}");
     assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
     assert!(!stderr.contains("panicked"));

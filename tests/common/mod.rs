@@ -1,0 +1,236 @@
+//! What the tests that start `fleet up` share: a run with a unique name and directory, whose
+//! guard kills every process of the run and removes its files when the test ends, passed or
+//! failed, and the helpers that find a run's processes and wait for what its log says.
+
+// Each test binary that includes this module uses part of it.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use fleet::bus::RunNamespace;
+
+pub const FLEET: &str = env!("CARGO_BIN_EXE_fleet");
+
+/// How long a test waits for anything of a run; generous, as the tests run in parallel on a
+/// loaded 2-core machine.
+pub const DEADLINE: Duration = Duration::from_secs(300);
+
+pub fn repo(path: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
+}
+
+/// The processes (pids) started with `--run RUN` and, if `extra` is not empty, with the
+/// arguments `extra` in a row (say `["--id", "4"]`); rogue publishers are left out.
+pub fn processes_of(run: &str, extra: &[&str]) -> Vec<u32> {
+    let mut pids = Vec::new();
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return pids;
+    };
+    for entry in dir.flatten() {
+        let Some(pid) = entry
+            .file_name()
+            .to_str()
+            .and_then(|s| s.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        let Ok(raw) = std::fs::read(entry.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<&[u8]> = raw.split(|&b| b == 0).collect();
+        let has_run = args
+            .windows(2)
+            .any(|w| w[0] == b"--run" && w[1] == run.as_bytes());
+        let has_extra = extra.is_empty()
+            || args
+                .windows(extra.len())
+                .any(|w| w.iter().zip(extra).all(|(a, b)| *a == b.as_bytes()));
+        let is_program = |name: &str| args.first().is_some_and(|a| a.ends_with(name.as_bytes()));
+        if has_run && has_extra && !is_program("fleet-rogue") {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+pub fn signal(pid: u32, sig: libc::c_int) {
+    // SAFETY: kill(2) has no memory effects; a stale pid only makes it fail.
+    unsafe {
+        libc::kill(pid as libc::pid_t, sig);
+    }
+}
+
+/// One test's run of `fleet up`: unique name and directory, stderr in `up.log`; on drop it
+/// kills the supervisor and every process of the run and removes the run's files.
+pub struct Run {
+    pub name: String,
+    pub base: PathBuf,
+    pub child: Option<Child>,
+}
+
+impl Run {
+    pub fn new(test: &str) -> Self {
+        static COUNTER: AtomicUsize = AtomicUsize::new(0);
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let pid = std::process::id();
+        let name = format!("t-{test}-{pid}-{n}");
+        let base = std::env::temp_dir().join(format!("fleet-test-{pid}-{n}"));
+        std::fs::create_dir_all(&base).unwrap();
+        Self {
+            name,
+            base,
+            child: None,
+        }
+    }
+
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.base.join(name)
+    }
+
+    /// Starts `fleet up ARGS --run NAME` in this run's directory, with `env`.
+    pub fn start(&mut self, args: &[&str], env: &[(&str, &str)]) {
+        let log = std::fs::File::create(self.file("up.log")).unwrap();
+        let mut cmd = Command::new(FLEET);
+        cmd.arg("up")
+            .args(args)
+            .args(["--run", &self.name])
+            .env("FLEET_RUN_DIR", &self.base)
+            .stdout(Stdio::null())
+            .stderr(log);
+        for (k, v) in env {
+            cmd.env(k, v);
+        }
+        self.child = Some(cmd.spawn().unwrap());
+    }
+
+    /// Everything `fleet up` and its children wrote to stderr so far.
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(self.file("up.log")).unwrap_or_default()
+    }
+
+    /// Waits for `fleet up` to end, up to [`DEADLINE`].
+    pub fn wait(&mut self) -> ExitStatus {
+        let child = self.child.as_mut().unwrap();
+        let started = Instant::now();
+        loop {
+            if let Some(status) = child.try_wait().unwrap() {
+                return status;
+            }
+            assert!(
+                started.elapsed() < DEADLINE,
+                "the run did not end in time; log:\n{}",
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// The summary `fleet up --summary <run dir>/summary.json` wrote.
+    pub fn summary(&self) -> serde_json::Value {
+        let text = std::fs::read_to_string(self.file("summary.json"))
+            .unwrap_or_else(|e| panic!("no summary ({e}); log:\n{}", self.log()));
+        serde_json::from_str(&text).unwrap()
+    }
+
+    /// Waits until the log has a line for which `pred` holds.
+    pub fn wait_for_line(&self, what: &str, pred: impl Fn(&str) -> bool) {
+        let started = Instant::now();
+        while !self.log().lines().any(&pred) {
+            assert!(
+                started.elapsed() < DEADLINE,
+                "no log line {what} in time; log:\n{}",
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Waits until the robots are moving (the supervisor's progress says so).
+    pub fn wait_until_moving(&self) {
+        self.wait_for_line("with robots moving", |l| {
+            l.contains("fleet up: planned")
+                && l.split("moving ")
+                    .nth(1)
+                    .and_then(|r| r.split(',').next())
+                    .and_then(|m| m.trim().parse::<usize>().ok())
+                    .is_some_and(|m| m > 0)
+        });
+    }
+
+    /// The live process of robot `id` (waits for it to exist).
+    pub fn robot_pid(&self, id: usize) -> u32 {
+        let id = id.to_string();
+        let started = Instant::now();
+        loop {
+            if let Some(&pid) = processes_of(&self.name, &["--id", &id]).first() {
+                return pid;
+            }
+            assert!(started.elapsed() < DEADLINE, "robot {id} never started");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// The run's simulator process (waits for it to exist).
+    pub fn sim_pid(&self) -> u32 {
+        let started = Instant::now();
+        loop {
+            let sims: Vec<u32> = processes_of(&self.name, &[])
+                .into_iter()
+                .filter(|pid| {
+                    std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| {
+                        c.split(|&b| b == 0)
+                            .next()
+                            .is_some_and(|a| a.ends_with(b"fleet-sim"))
+                    })
+                })
+                .collect();
+            if let Some(&pid) = sims.first() {
+                return pid;
+            }
+            assert!(started.elapsed() < DEADLINE, "the simulator never started");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// Waits until no process of the run is left.
+    pub fn wait_for_no_processes(&self, within: Duration) -> bool {
+        let started = Instant::now();
+        while !processes_of(&self.name, &[]).is_empty() {
+            if started.elapsed() > within {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        true
+    }
+
+    /// The run's files in /dev/shm.
+    pub fn shm_files(&self) -> usize {
+        RunNamespace::in_base(&self.base, &self.name)
+            .unwrap()
+            .shm_files()
+            .len()
+    }
+}
+
+impl Drop for Run {
+    fn drop(&mut self) {
+        if let Some(child) = &mut self.child {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+        // A supervisor killed by the test (or above) leaves its children running.
+        for pid in processes_of(&self.name, &[]) {
+            signal(pid, libc::SIGCONT);
+            signal(pid, libc::SIGKILL);
+        }
+        let _ = self.wait_for_no_processes(Duration::from_secs(10));
+        if let Ok(ns) = RunNamespace::in_base(&self.base, &self.name) {
+            ns.remove();
+        }
+        let _ = std::fs::remove_dir_all(&self.base);
+    }
+}
