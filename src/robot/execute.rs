@@ -6,6 +6,8 @@
 use crate::control::{
     cell_centre_m, ControlError, PlanFollower, Pose, TrackerSettings, WaypointTracker, WheelSpeeds,
 };
+use rustc_hash::FxHashMap;
+
 use crate::map::{BodyParams, CellIndex, ControllerGains, Grid};
 
 /// Who must have reached which step of their path before this robot may start a move.
@@ -35,25 +37,43 @@ pub struct Progress {
 /// before the move from step `k - 1` starts. `others[r]` is robot `r`'s path (`None` for this
 /// robot itself or a robot that stays put for ever, which the plan already keeps clear of).
 pub fn dependencies(mine: &[CellIndex], others: &[Option<&[CellIndex]>]) -> Vec<Vec<Dependency>> {
+    // Who visits this robot's cells, and when, in one pass over the other paths (each path
+    // once, instead of once per step of this one: with 256 robots that scan was a robot's
+    // largest cost when execution begins, and every robot begins at the same moment).
+    let mut visits: FxHashMap<CellIndex, Vec<(usize, usize)>> = FxHashMap::default();
+    for &c in mine {
+        visits.entry(c).or_default();
+    }
+    for (r, path) in others.iter().enumerate() {
+        let Some(path) = path else { continue };
+        for (t, c) in path.iter().enumerate() {
+            if let Some(v) = visits.get_mut(c) {
+                v.push((r, t));
+            }
+        }
+    }
     let mut deps = vec![Vec::new(); mine.len()];
     for k in 1..mine.len() {
         let cell = mine[k];
         if cell == mine[k - 1] {
             continue;
         }
-        for (r, path) in others.iter().enumerate() {
-            let Some(path) = path else { continue };
-            let before = &path[..k.min(path.len())];
-            if let Some(last) = before.iter().rposition(|&c| c == cell) {
-                // A robot that ends on the cell parks there for ever; the plan never sends
-                // anyone after it, so there is nothing to wait for.
-                if last + 1 < path.len() {
-                    deps[k].push(Dependency {
-                        robot: r,
-                        step: (last + 1) as u32,
-                        simultaneous: last + 1 == k,
-                    });
-                }
+        // By robot, then by step: the last visit of each robot before step k.
+        let v = &visits[&cell];
+        for (i, &(r, t)) in v.iter().enumerate() {
+            let last_of_robot = v.get(i + 1).is_none_or(|&(q, u)| q != r || u >= k);
+            if t >= k || !last_of_robot {
+                continue;
+            }
+            // A robot that ends on the cell parks there for ever; the plan never sends
+            // anyone after it, so there is nothing to wait for.
+            let len = others[r].map_or(0, <[CellIndex]>::len);
+            if t + 1 < len {
+                deps[k].push(Dependency {
+                    robot: r,
+                    step: (t + 1) as u32,
+                    simultaneous: t + 1 == k,
+                });
             }
         }
     }
@@ -266,6 +286,78 @@ mod tests {
         let mine = vec![4, 4, 3];
         let deps = dependencies(&mine, &[None, Some(&parked)]);
         assert!(deps.iter().all(Vec::is_empty));
+    }
+
+    /// The rule written out directly: for every step that enters a new cell, every other
+    /// robot's last visit of that cell before the step, unless the robot parks there.
+    fn dependencies_by_scanning(
+        mine: &[CellIndex],
+        others: &[Option<&[CellIndex]>],
+    ) -> Vec<Vec<Dependency>> {
+        let mut deps = vec![Vec::new(); mine.len()];
+        for k in 1..mine.len() {
+            if mine[k] == mine[k - 1] {
+                continue;
+            }
+            for (r, path) in others.iter().enumerate() {
+                let Some(path) = path else { continue };
+                let before = &path[..k.min(path.len())];
+                if let Some(last) = before.iter().rposition(|&c| c == mine[k]) {
+                    if last + 1 < path.len() {
+                        deps[k].push(Dependency {
+                            robot: r,
+                            step: (last + 1) as u32,
+                            simultaneous: last + 1 == k,
+                        });
+                    }
+                }
+            }
+        }
+        deps
+    }
+
+    #[test]
+    fn dependencies_match_the_rule_on_random_walks() {
+        // Random walks (with waits) of 12 robots on a 5 x 5 grid, so that cells are
+        // revisited, shared and parked on.
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = |n: u64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % n
+        };
+        for _ in 0..200 {
+            let walks: Vec<Vec<CellIndex>> = (0..12)
+                .map(|_| {
+                    let len = 1 + next(30) as usize;
+                    let mut cell = next(25) as CellIndex;
+                    (0..len)
+                        .map(|_| {
+                            let (x, y) = (cell % 5, cell / 5);
+                            cell = match next(5) {
+                                0 if x > 0 => cell - 1,
+                                1 if x < 4 => cell + 1,
+                                2 if y > 0 => cell - 5,
+                                3 if y < 4 => cell + 5,
+                                _ => cell,
+                            };
+                            cell
+                        })
+                        .collect()
+                })
+                .collect();
+            let others: Vec<Option<&[CellIndex]>> =
+                walks.iter().map(|w| Some(w.as_slice())).collect();
+            for (me, mine) in walks.iter().enumerate() {
+                let mut others = others.clone();
+                others[me] = None;
+                assert_eq!(
+                    dependencies(mine, &others),
+                    dependencies_by_scanning(mine, &others)
+                );
+            }
+        }
     }
 
     #[test]

@@ -34,8 +34,10 @@
 
 pub mod execute;
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::time::Instant;
+
+use rustc_hash::FxHashMap;
 
 use crate::control::{Pose, WheelSpeeds};
 use crate::map::{Cell, CellIndex, Grid, Scenario, Task};
@@ -261,7 +263,7 @@ pub struct Agent {
     /// The plan being executed: every robot's cells (empty for robots outside it), and who
     /// stands on which cell at which step of them.
     final_cells: Vec<Vec<CellIndex>>,
-    occupant: HashMap<(CellIndex, u32), usize>,
+    occupant: FxHashMap<(CellIndex, u32), usize>,
     /// The newest world sample's bodies.
     bodies: Vec<BodyState>,
     /// The newest world's rejoin count.
@@ -361,7 +363,7 @@ impl Agent {
             start_cell,
             status_changed: true,
             final_cells: Vec::new(),
-            occupant: HashMap::new(),
+            occupant: FxHashMap::default(),
             bodies: Vec::new(),
             world_rejoins: 0,
             next_rejoin_s: f64::NEG_INFINITY,
@@ -1004,6 +1006,8 @@ impl Agent {
         self.final_stamp = Some(stamp);
         self.final_cells = plan;
         self.occupant.clear();
+        self.occupant
+            .reserve(self.final_cells.iter().map(Vec::len).sum());
         for (r, cells) in self.final_cells.iter().enumerate() {
             for (t, &c) in cells.iter().enumerate() {
                 self.occupant.insert((c, t as u32), r);
@@ -1228,6 +1232,21 @@ impl Agent {
             && self.final_stamp.is_none()
     }
 
+    /// Whether the robot has anything to take from others' statuses now. Not while it waits
+    /// for the paths above it, nor once it has published its path of the epoch and waits for
+    /// the rest of the epoch (the generation's starts known, nothing to drive): statuses
+    /// matter for driving and for a new generation's start cells, and the queues keep the
+    /// newest of each robot. With 256 robots, draining everyone's heartbeats on every pass
+    /// while the epoch completes was the robots' largest cost (iceoryx2 looks through every
+    /// publisher's connection for each sample taken).
+    pub fn needs_statuses(&self) -> bool {
+        let waits_for_epoch = self.phase == Phase::Planned
+            && self.gen.tasks.is_some()
+            && self.execution.is_none()
+            && self.final_stamp.is_none();
+        !(self.awaits_paths() || waits_for_epoch)
+    }
+
     /// The status to publish now.
     pub fn status(&self, heartbeat: u64, now_s: f64) -> ReceivedStatus {
         let current = self.final_stamp == Some(self.stamp());
@@ -1400,10 +1419,29 @@ mod tests {
         assert_eq!(agents[order[n - 2]].woken_on_publish(), vec![order[n - 1]]);
         assert!(agents[order[n - 1]].woken_on_publish().is_empty());
         assert!(agents.iter().all(Agent::awaits_paths));
-        // Once it has published its path it waits for the epoch, no longer for paths.
+        assert!(agents.iter().all(|a| !a.needs_statuses()));
+        // Once it has published its path it waits for the epoch, no longer for paths, and
+        // still needs no statuses: nothing to drive yet.
         let published = agents[head].step(0.0, None).publish;
         assert!(published.is_some());
         assert!(!agents[head].awaits_paths());
+        assert!(!agents[head].needs_statuses());
+        // With every path in, the epoch is final and the robots drive: statuses matter.
+        let mut inbox = vec![published.unwrap().received(head, head as u32 + 1)];
+        for _round in 0..(2 * n + 4) {
+            for p in inbox.drain(..) {
+                for a in agents.iter_mut() {
+                    a.on_path(p.clone());
+                }
+            }
+            for (i, a) in agents.iter_mut().enumerate() {
+                if let Some(p) = a.step(0.0, None).publish {
+                    inbox.push(p.received(i, i as u32 + 1));
+                }
+            }
+        }
+        assert!(agents.iter().all(|a| a.final_stamp.is_some()));
+        assert!(agents.iter().all(Agent::needs_statuses));
     }
 
     #[test]

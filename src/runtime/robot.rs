@@ -280,9 +280,9 @@ fn drive(
                 })?;
             }
             // Statuses matter for driving and for a new generation's start cells; a robot
-            // that waits only for the paths above it leaves them queued (the queues keep
-            // the newest).
-            if world_known && !light && !run_over && !agent.awaits_paths() {
+            // that waits only for paths (its turn, or the rest of the epoch) leaves them
+            // queued (the queues keep the newest).
+            if world_known && !light && !run_over && agent.needs_statuses() {
                 status_in.drain(|s| {
                     // First the message itself, then who sent it, then whether it is news.
                     let status = match validate_status(&s, grid, n, None) {
