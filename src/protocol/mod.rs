@@ -13,6 +13,8 @@
 
 mod validate;
 
+use std::time::Duration;
+
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::map::{Cell, CellIndex, Grid};
@@ -99,6 +101,16 @@ pub struct ServiceSettings {
 /// Processes of a run that are not robots: the simulator, the supervisor, and room for tools
 /// (a monitor, a by-hand observer, a restarted process whose old node is not yet cleaned up).
 pub const EXTRA_NODES: usize = 8;
+
+/// A robot sends a status at least this often (wall time) while the clock runs, so that a
+/// live robot is seen as live.
+pub const HEARTBEAT_RUNNING: Duration = Duration::from_millis(100);
+/// The heartbeat while the clock holds (planning before the run, repair rounds). The
+/// simulator then counts silence as a loss only after its start-up grace (20 s or more) and
+/// finds a dead process by its node, while every heartbeat goes to every robot's queue: with
+/// 256 robots, 100 ms heartbeats are 650,000 deliveries a second on the cores the planning
+/// chain needs.
+pub const HEARTBEAT_HOLDING: Duration = Duration::from_secs(1);
 
 /// How many publishers that left with samples still unread a process's subscribers keep until
 /// it has read them (iceoryx2's expired-connection buffer; beyond it the oldest unread samples

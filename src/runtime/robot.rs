@@ -16,14 +16,6 @@ use crate::robot::{Agent, BodyState, Role, WorldInfo};
 
 use super::{enter_run, load_scenario, log_rejected, RuntimeError, Validation, WorldView};
 
-/// A status goes out at least this often (wall time), so that a live robot is seen as live.
-const HEARTBEAT: Duration = Duration::from_millis(100);
-/// The heartbeat while the clock holds (planning before the run, repair rounds). The
-/// simulator then counts silence as a loss only after its start-up grace (20 s or more) and
-/// finds a dead process by its node at once, while every heartbeat goes to every robot's
-/// queue: with 256 robots, 100 ms heartbeats are 650,000 deliveries a second on the cores
-/// the planning chain needs.
-const HEARTBEAT_HOLDING: Duration = Duration::from_secs(1);
 /// Without a world sample for this long (wall time) after the first, the simulator is gone
 /// (it publishes at least ten times a second, also while the clock holds).
 const SIM_SILENCE: Duration = Duration::from_secs(1);
@@ -336,9 +328,9 @@ fn drive(
             let now_s = world.header.sim_time_s;
             let running = world.header.flags & WORLD_CLOCK_RUNNING != 0;
             let heartbeat_every = if running {
-                HEARTBEAT
+                crate::protocol::HEARTBEAT_RUNNING
             } else {
-                HEARTBEAT_HOLDING
+                crate::protocol::HEARTBEAT_HOLDING
             };
             let due = last_control_s.is_none_or(|t| now_s - t >= 0.5 * control_period_s);
             let pose = (fresh_world && running && due).then(|| {

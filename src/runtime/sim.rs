@@ -37,9 +37,12 @@ const LINGER: Duration = Duration::from_millis(300);
 /// A robot that has not answered by then (hung or paused, and lost or about to be) no longer
 /// holds the clock, and its wheels are stopped for the tick.
 const LOCKSTEP_GRACE_MIN: Duration = Duration::from_millis(250);
-/// A robot not heard from for this long is suspect: the simulator looks for its process among
-/// iceoryx2's dead nodes (robots send a status at least every 100 ms).
-const SUSPECT_AFTER: Duration = Duration::from_millis(200);
+/// A robot not heard from for this many of its heartbeat periods
+/// ([`crate::protocol::HEARTBEAT_RUNNING`] while the clock runs, [`crate::protocol::HEARTBEAT_HOLDING`]
+/// while it holds) is suspect: the simulator looks for its process among iceoryx2's dead
+/// nodes. Counted in periods of the current one, or while the clock holds every robot would
+/// be suspect between its heartbeats and the nodes listed twenty times a second.
+const SUSPECT_AFTER_HEARTBEATS: u32 = 2;
 /// Listing the nodes costs a few milliseconds; not more often than this.
 const NODE_CHECK_EVERY: Duration = Duration::from_millis(50);
 /// A robot that never announces itself is declared lost this long after the simulator
@@ -418,10 +421,16 @@ fn simulate(
 
             // Who is lost: a dead process (iceoryx2 keeps its node until it is cleaned up),
             // or one silent past the failure timeout.
+            let heartbeat = if running {
+                crate::protocol::HEARTBEAT_RUNNING
+            } else {
+                crate::protocol::HEARTBEAT_HOLDING
+            };
+            let suspect_after = SUSPECT_AFTER_HEARTBEATS * heartbeat;
             let suspect = live
                 .robots
                 .iter()
-                .any(|t| t.owner != 0 && !t.lost && silence(t).is_some_and(|d| d > SUSPECT_AFTER));
+                .any(|t| t.owner != 0 && !t.lost && silence(t).is_some_and(|d| d > suspect_after));
             // Once the run is over the robots leave; that is no loss.
             let over = over_since.is_some();
             if !over
@@ -435,7 +444,7 @@ fn simulate(
                 for r in 0..n {
                     let t = &live.robots[r];
                     let suspect =
-                        silence(t).is_some_and(|d| d > SUSPECT_AFTER) || t.newcomer.is_some();
+                        silence(t).is_some_and(|d| d > suspect_after) || t.newcomer.is_some();
                     if t.owner == 0 || t.lost || !suspect {
                         continue;
                     }
