@@ -112,6 +112,16 @@ pub const HEARTBEAT_RUNNING: Duration = Duration::from_millis(100);
 /// chain needs.
 pub const HEARTBEAT_HOLDING: Duration = Duration::from_secs(1);
 
+/// The heartbeat period in force: what a robot sends at, and what the simulator counts
+/// silence in.
+pub fn heartbeat_period(clock_running: bool) -> Duration {
+    if clock_running {
+        HEARTBEAT_RUNNING
+    } else {
+        HEARTBEAT_HOLDING
+    }
+}
+
 /// How many publishers that left with samples still unread a process's subscribers keep until
 /// it has read them (iceoryx2's expired-connection buffer; beyond it the oldest unread samples
 /// of a departed publisher are dropped, with a warning). iceoryx2's default of 128 costs a

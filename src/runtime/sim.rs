@@ -38,8 +38,8 @@ const LINGER: Duration = Duration::from_millis(300);
 /// holds the clock, and its wheels are stopped for the tick.
 const LOCKSTEP_GRACE_MIN: Duration = Duration::from_millis(250);
 /// A robot not heard from for this many of its heartbeat periods
-/// ([`crate::protocol::HEARTBEAT_RUNNING`] while the clock runs, [`crate::protocol::HEARTBEAT_HOLDING`]
-/// while it holds) is suspect: the simulator looks for its process among iceoryx2's dead
+/// ([`crate::protocol::heartbeat_period`]: one while the clock runs, another while it holds)
+/// is suspect: the simulator looks for its process among iceoryx2's dead
 /// nodes. Counted in periods of the current one, or while the clock holds every robot would
 /// be suspect between its heartbeats and the nodes listed twenty times a second.
 const SUSPECT_AFTER_HEARTBEATS: u32 = 2;
@@ -421,12 +421,8 @@ fn simulate(
 
             // Who is lost: a dead process (iceoryx2 keeps its node until it is cleaned up),
             // or one silent past the failure timeout.
-            let heartbeat = if running {
-                crate::protocol::HEARTBEAT_RUNNING
-            } else {
-                crate::protocol::HEARTBEAT_HOLDING
-            };
-            let suspect_after = SUSPECT_AFTER_HEARTBEATS * heartbeat;
+            let suspect_after =
+                SUSPECT_AFTER_HEARTBEATS * crate::protocol::heartbeat_period(running);
             let suspect = live
                 .robots
                 .iter()
