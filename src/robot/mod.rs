@@ -1226,10 +1226,12 @@ impl Agent {
     /// current epoch (nothing to drive, the generation's starts known): until its turn it
     /// needs no statuses, and wakes only to take in paths.
     pub fn awaits_paths(&self) -> bool {
-        self.phase == Phase::WaitingForReservations
-            && self.gen.tasks.is_some()
-            && self.execution.is_none()
-            && self.final_stamp.is_none()
+        self.phase == Phase::WaitingForReservations && self.nothing_driven_yet()
+    }
+
+    /// The generation's starts are known and no plan has been driven, or is being driven.
+    fn nothing_driven_yet(&self) -> bool {
+        self.gen.tasks.is_some() && self.execution.is_none() && self.final_stamp.is_none()
     }
 
     /// Whether the robot has anything to take from others' statuses now. Not while it waits
@@ -1240,11 +1242,8 @@ impl Agent {
     /// while the epoch completes was the robots' largest cost (iceoryx2 looks through every
     /// publisher's connection for each sample taken).
     pub fn needs_statuses(&self) -> bool {
-        let waits_for_epoch = self.phase == Phase::Planned
-            && self.gen.tasks.is_some()
-            && self.execution.is_none()
-            && self.final_stamp.is_none();
-        !(self.awaits_paths() || waits_for_epoch)
+        let waits_for_paths = matches!(self.phase, Phase::WaitingForReservations | Phase::Planned);
+        !(waits_for_paths && self.nothing_driven_yet())
     }
 
     /// The status to publish now.
@@ -1305,6 +1304,27 @@ mod tests {
 
     /// Runs the agents of a scenario in one process, delivering every published path to all
     /// of them in a scrambled order, and returns each robot's final path.
+    /// Steps every agent (last first) and hands every path published to all of them, for at
+    /// most `rounds` rounds or until every agent's epoch is final.
+    fn exchange_until_final(agents: &mut [Agent], rounds: usize) {
+        let mut inbox: Vec<ReceivedPath> = Vec::new();
+        for _round in 0..rounds {
+            for i in (0..agents.len()).rev() {
+                if let Some(p) = agents[i].step(0.0, None).publish {
+                    inbox.push(p.received(i, i as u32 + 1));
+                }
+            }
+            for p in inbox.drain(..) {
+                for a in agents.iter_mut() {
+                    a.on_path(p.clone());
+                }
+            }
+            if agents.iter().all(|a| a.final_stamp.is_some()) {
+                break;
+            }
+        }
+    }
+
     fn run_protocol(scenario: &Scenario, settings: PlanSettings) -> Vec<Option<Vec<CellIndex>>> {
         let n = scenario.robots.len();
         // Start the agents in reverse priority order so that late planners are exercised.
@@ -1320,23 +1340,7 @@ mod tests {
             })
             .collect();
         join_all(&mut agents, scenario);
-        let mut inbox: Vec<ReceivedPath> = Vec::new();
-        for _round in 0..(4 * n + 8) {
-            for i in (0..n).rev() {
-                let actions = agents[i].step(0.0, None);
-                if let Some(p) = actions.publish {
-                    inbox.push(p.received(i, i as u32 + 1));
-                }
-            }
-            for p in inbox.drain(..) {
-                for a in agents.iter_mut() {
-                    a.on_path(p.clone());
-                }
-            }
-            if agents.iter().all(|a| a.final_stamp.is_some()) {
-                break;
-            }
-        }
+        exchange_until_final(&mut agents, 4 * n + 8);
         let finals: Vec<_> = agents.iter().map(|a| a.final_paths().unwrap()).collect();
         assert!(finals.windows(2).all(|w| w[0] == w[1]), "agents disagree");
         (0..n)
@@ -1427,19 +1431,11 @@ mod tests {
         assert!(!agents[head].awaits_paths());
         assert!(!agents[head].needs_statuses());
         // With every path in, the epoch is final and the robots drive: statuses matter.
-        let mut inbox = vec![published.unwrap().received(head, head as u32 + 1)];
-        for _round in 0..(2 * n + 4) {
-            for p in inbox.drain(..) {
-                for a in agents.iter_mut() {
-                    a.on_path(p.clone());
-                }
-            }
-            for (i, a) in agents.iter_mut().enumerate() {
-                if let Some(p) = a.step(0.0, None).publish {
-                    inbox.push(p.received(i, i as u32 + 1));
-                }
-            }
+        let first = published.unwrap().received(head, head as u32 + 1);
+        for a in agents.iter_mut() {
+            a.on_path(first.clone());
         }
+        exchange_until_final(&mut agents, 2 * n + 4);
         assert!(agents.iter().all(|a| a.final_stamp.is_some()));
         assert!(agents.iter().all(Agent::needs_statuses));
     }
