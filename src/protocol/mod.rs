@@ -167,7 +167,15 @@ pub fn service_settings(topic: Topic, shape: RunShape) -> ServiceSettings {
             max_slice_len: shape.robots.max(1),
             ..many
         },
-        Topic::Wheels => ServiceSettings { history: 0, ..many },
+        // Every robot publishes wheel speeds, but only the simulator (and a tool that watches)
+        // reads them: a port keeps a slot for every possible counterpart, so N + 8 subscribers
+        // and listeners would cost each robot's publisher and notifier ~1.2 KiB of heap per
+        // robot of the run for connections that never exist.
+        Topic::Wheels => ServiceSettings {
+            history: 0,
+            max_subscribers: EXTRA_NODES,
+            ..many
+        },
         Topic::Status => many,
     }
 }
