@@ -1,5 +1,7 @@
 //! The occupancy grid every other layer works on.
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 
 /// A grid coordinate: `x` is the column, `y` the row, (0, 0) is the top-left corner, as in
@@ -31,15 +33,17 @@ impl std::fmt::Display for Cell {
 /// are one machine word and index flat arrays directly.
 pub type CellIndex = u32;
 
-/// A rectangular 4-connected grid of free and blocked cells.
+/// A rectangular 4-connected grid of free and blocked cells. Immutable once built, and its
+/// cell arrays are shared: a clone (the scenario, the agent and the validator of a robot
+/// process each hold one) costs a reference count, not 16 bytes per cell again.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Grid {
     width: u32,
     height: u32,
-    free: Vec<bool>,
+    free: Arc<[bool]>,
     /// Per cell its free 4-neighbours (up, down, left, right), [`NO_CELL`] where there is none:
     /// every search asks for them at every step, so they are computed once.
-    adjacent: Vec<[CellIndex; 4]>,
+    adjacent: Arc<[[CellIndex; 4]]>,
     free_cells: usize,
 }
 
@@ -73,7 +77,7 @@ impl Grid {
         Self {
             width,
             height,
-            free,
+            free: free.into(),
             adjacent,
             free_cells,
         }
