@@ -275,13 +275,19 @@ impl<S: iceoryx2::service::Service> Bus<S> {
 
     pub fn path_inlet(&self) -> Result<Inlet<S, [WireCell], PathHeader>, BusError> {
         Ok(Inlet {
+            reader: self.paths_reader()?,
+            listener: self.listener(Topic::Paths)?,
+        })
+    }
+
+    fn paths_reader(&self) -> Result<Reader<S, [WireCell], PathHeader>, BusError> {
+        Ok(Reader {
             topic: Topic::Paths,
             subscriber: self
                 .paths
                 .subscriber_builder()
                 .create()
                 .map_err(|e| port_error(Topic::Paths, "subscriber", e))?,
-            listener: self.listener(Topic::Paths)?,
         })
     }
 
@@ -303,13 +309,19 @@ impl<S: iceoryx2::service::Service> Bus<S> {
 
     pub fn world_inlet(&self) -> Result<Inlet<S, [BodyPose], WorldHeader>, BusError> {
         Ok(Inlet {
+            reader: self.world_reader()?,
+            listener: self.listener(Topic::World)?,
+        })
+    }
+
+    fn world_reader(&self) -> Result<Reader<S, [BodyPose], WorldHeader>, BusError> {
+        Ok(Reader {
             topic: Topic::World,
             subscriber: self
                 .world
                 .subscriber_builder()
                 .create()
                 .map_err(|e| port_error(Topic::World, "subscriber", e))?,
-            listener: self.listener(Topic::World)?,
         })
     }
 
@@ -327,13 +339,19 @@ impl<S: iceoryx2::service::Service> Bus<S> {
 
     pub fn wheels_inlet(&self) -> Result<Inlet<S, WheelCommand, ()>, BusError> {
         Ok(Inlet {
+            reader: self.wheels_reader()?,
+            listener: self.listener(Topic::Wheels)?,
+        })
+    }
+
+    fn wheels_reader(&self) -> Result<Reader<S, WheelCommand, ()>, BusError> {
+        Ok(Reader {
             topic: Topic::Wheels,
             subscriber: self
                 .wheels
                 .subscriber_builder()
                 .create()
                 .map_err(|e| port_error(Topic::Wheels, "subscriber", e))?,
-            listener: self.listener(Topic::Wheels)?,
         })
     }
 
@@ -351,13 +369,24 @@ impl<S: iceoryx2::service::Service> Bus<S> {
 
     pub fn status_inlet(&self) -> Result<Inlet<S, StatusMessage, ()>, BusError> {
         Ok(Inlet {
+            reader: self.status_reader()?,
+            listener: self.listener(Topic::Status)?,
+        })
+    }
+
+    /// Statuses without wake-ups, for a robot: it takes them in on the passes its world
+    /// samples and doorbell cause. While the clock runs every status is sent with a
+    /// notification, and each listener on the status service is one more system call per
+    /// status for the sender: with a listener in every robot, 256 robots made ~650,000 of
+    /// them a second for wake-ups nobody slept on.
+    pub fn status_reader(&self) -> Result<Reader<S, StatusMessage, ()>, BusError> {
+        Ok(Reader {
             topic: Topic::Status,
             subscriber: self
                 .status
                 .subscriber_builder()
                 .create()
                 .map_err(|e| port_error(Topic::Status, "subscriber", e))?,
-            listener: self.listener(Topic::Status)?,
         })
     }
 
@@ -589,18 +618,55 @@ impl<S: iceoryx2::service::Service> Bell<S> {
     }
 }
 
-/// A subscriber and the listener of the paired event service.
-pub struct Inlet<
+/// A subscriber alone: a process that reads a service on its own schedule and is never woken
+/// by it. Every publisher's notifier rings each listener of its event service, one system
+/// call per listener, so a listener nobody sleeps on costs every sender.
+pub struct Reader<
     S: iceoryx2::service::Service,
     P: Debug + IceoryxSend + ?Sized + 'static,
     H: Debug + ZeroCopySend,
 > {
     topic: Topic,
     subscriber: Subscriber<S, P, H>,
+}
+
+/// A subscriber and the listener of the paired event service: a [`Reader`] that can sleep
+/// until a publisher signals new data (it dereferences to the reader for the draining).
+pub struct Inlet<
+    S: iceoryx2::service::Service,
+    P: Debug + IceoryxSend + ?Sized + 'static,
+    H: Debug + ZeroCopySend,
+> {
+    reader: Reader<S, P, H>,
     listener: Listener<S>,
 }
 
 impl<S, P, H> Inlet<S, P, H>
+where
+    S: iceoryx2::service::Service,
+    P: Debug + IceoryxSend + ?Sized + 'static,
+    H: Debug + ZeroCopySend + 'static,
+{
+    /// The listener to sleep on (see [`run_loop`]).
+    pub fn listener(&self) -> &Listener<S> {
+        &self.listener
+    }
+}
+
+impl<S, P, H> std::ops::Deref for Inlet<S, P, H>
+where
+    S: iceoryx2::service::Service,
+    P: Debug + IceoryxSend + ?Sized + 'static,
+    H: Debug + ZeroCopySend + 'static,
+{
+    type Target = Reader<S, P, H>;
+
+    fn deref(&self) -> &Reader<S, P, H> {
+        &self.reader
+    }
+}
+
+impl<S, P, H> Reader<S, P, H>
 where
     S: iceoryx2::service::Service,
     P: Debug + IceoryxSend + ?Sized + 'static,
@@ -611,11 +677,6 @@ where
             service: self.topic.service_name(),
             reason: reason(e),
         }
-    }
-
-    /// The listener to sleep on (see [`run_loop`]).
-    pub fn listener(&self) -> &Listener<S> {
-        &self.listener
     }
 
     /// Connects to publishers that joined since the last call, mapping their data segments,
@@ -629,7 +690,7 @@ where
     }
 }
 
-impl<S, T> Inlet<S, T, ()>
+impl<S, T> Reader<S, T, ()>
 where
     S: iceoryx2::service::Service,
     T: Debug + ZeroCopySend + Copy + 'static,
@@ -650,7 +711,7 @@ where
     }
 }
 
-impl<S, E, H> Inlet<S, [E], H>
+impl<S, E, H> Reader<S, [E], H>
 where
     S: iceoryx2::service::Service,
     E: Debug + ZeroCopySend + Copy + 'static,
@@ -661,7 +722,7 @@ where
         self.drain_with_origin(|_, h, items| f(h, items))
     }
 
-    /// [`Inlet::drain`] that also tells which publisher sent each sample (an id unique on
+    /// [`Reader::drain`] that also tells which publisher sent each sample (an id unique on
     /// the host), so that a receiver can stick to one source.
     pub fn drain_with_origin(&self, mut f: impl FnMut(u128, &H, &[E])) -> Result<usize, BusError> {
         let mut count = 0;
@@ -913,6 +974,32 @@ mod tests {
         let mut got = Vec::new();
         inlet.drain(|s| got.push(s)).unwrap();
         assert_eq!(got, vec![status]);
+    }
+
+    #[test]
+    fn a_status_reader_receives_without_a_listener_for_senders_to_ring() {
+        let cfg = config(&format!("unit-reader-{}", std::process::id()));
+        let a = Bus::<Local>::join(&cfg, "robot-1", SHAPE, 4).unwrap();
+        let b = Bus::<Local>::join(&cfg, "robot-2", SHAPE, 4).unwrap();
+        let listeners = || {
+            a.event(Topic::Status)
+                .dynamic_config()
+                .number_of_listeners()
+        };
+        let reader = b.status_reader().unwrap();
+        assert_eq!(listeners(), 0, "a reader adds no listener");
+        let outlet = a.status_outlet().unwrap();
+        let status = StatusMessage {
+            robot: 1,
+            heartbeat: 3,
+            ..StatusMessage::default()
+        };
+        outlet.send(status).unwrap();
+        let mut got = Vec::new();
+        reader.drain(|s| got.push(s)).unwrap();
+        assert_eq!(got, vec![status]);
+        let _inlet = b.status_inlet().unwrap();
+        assert_eq!(listeners(), 1, "an inlet does");
     }
 
     #[test]

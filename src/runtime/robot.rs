@@ -135,7 +135,7 @@ fn drive(
     let validation = Validation::new(scenario, bus.shape().max_path_len);
     let paths_in = bus.path_inlet()?;
     let world_in = bus.world_inlet()?;
-    let status_in = bus.status_inlet()?;
+    let status_in = bus.status_reader()?;
     let paths_out = bus.path_outlet()?;
     let status_out = bus.status_outlet()?;
     let wheels_out = bus.wheels_outlet()?;
