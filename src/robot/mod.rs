@@ -1246,6 +1246,17 @@ impl Agent {
         !(waits_for_paths && self.nothing_driven_yet())
     }
 
+    /// Whether others' news can wait: the robot follows the final plan (or is done with it)
+    /// and its next move waits on nobody. Others' statuses only ever tell it that they got
+    /// further, so an older one holds it back at worst, and the moment its next move does
+    /// wait on someone it is no longer unhindered.
+    pub fn is_unhindered(&self) -> bool {
+        matches!(
+            self.phase,
+            Phase::Executing | Phase::Arrived | Phase::NoPath
+        ) && !self.is_waiting()
+    }
+
     /// The status to publish now.
     pub fn status(&self, heartbeat: u64, now_s: f64) -> ReceivedStatus {
         let current = self.final_stamp == Some(self.stamp());
@@ -1529,8 +1540,15 @@ goal = [7, 1]
 
     /// Plans with the protocol, then drives every body in a [`crate::sim::World`] at the
     /// control rate; `paused(robot, t)` freezes a robot's controller (its body coasts to a
-    /// stop by the watchdog), as a slow or stalled process would. Returns (collisions, time).
-    fn drive(scenario: &Scenario, paused: &dyn Fn(usize, f64) -> bool) -> (usize, f64) {
+    /// stop by the watchdog), as a slow or stalled process would. A robot that
+    /// [`Agent::is_unhindered`] takes in the others' newest statuses only every
+    /// `news_every` ticks (as the runtime does), any other on every tick. Returns
+    /// (collisions, time).
+    fn drive(
+        scenario: &Scenario,
+        paused: &dyn Fn(usize, f64) -> bool,
+        news_every: usize,
+    ) -> (usize, f64) {
         use crate::sim::{SimSettings, World};
         let n = scenario.robots.len();
         let settings = PlanSettings::default();
@@ -1552,24 +1570,27 @@ goal = [7, 1]
         let mut world = World::new(scenario, SimSettings::default()).unwrap();
         let dt = 1.0 / scenario.controller.control_hz;
         let mut heartbeat = 0;
+        // The newest status of every robot, as the bus's queues keep it.
+        let mut newest: Vec<Option<ReceivedStatus>> = vec![None; n];
+        let mut tick = 0usize;
         while world.time_s() < 200.0 {
             let now = world.time_s();
             let poses = world.poses().to_vec();
-            let mut statuses = Vec::new();
             for (i, a) in agents.iter_mut().enumerate() {
                 if paused(i, now) {
                     continue;
+                }
+                if !a.is_unhindered() || tick % news_every == 0 {
+                    newest.iter().flatten().for_each(|st| a.on_status(*st));
                 }
                 let actions = a.step(now, Some(poses[i]));
                 if let Some(w) = actions.wheels {
                     world.set_wheels(i, w, now).unwrap();
                 }
                 heartbeat += 1;
-                statuses.push(a.status(heartbeat, now));
+                newest[i] = Some(a.status(heartbeat, now));
             }
-            for st in statuses {
-                agents.iter_mut().for_each(|a| a.on_status(st));
-            }
+            tick += 1;
             if agents.iter().all(|a| a.phase().is_final()) {
                 break;
             }
@@ -1744,7 +1765,7 @@ goal = [7, 1]
 
     #[test]
     fn maze1_robots_drive_to_their_goals_without_contact() {
-        let (collisions, t) = drive(&Scenario::default_scenario(), &|_, _| false);
+        let (collisions, t) = drive(&Scenario::default_scenario(), &|_, _| false, 1);
         assert_eq!(collisions, 0);
         assert!(t < 40.0, "took {t} s");
     }
@@ -1753,7 +1774,26 @@ goal = [7, 1]
     fn warehouse_64_robots_drive_to_their_goals_without_contact() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/warehouse-64.toml");
         let s = crate::map::read_scenario(std::path::Path::new(path)).unwrap();
-        let (collisions, _) = drive(&s, &|_, _| false);
+        let (collisions, _) = drive(&s, &|_, _| false, 1);
+        assert_eq!(collisions, 0);
+    }
+
+    #[test]
+    fn robots_that_take_in_statuses_only_when_hindered_still_drive_without_contact() {
+        // Unhindered robots read the others' statuses once a sim second (20 ticks): old news
+        // only ever holds a robot back, so each still waits wherever its plan follows another
+        // robot, and gets there.
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/warehouse-64.toml");
+        let s = crate::map::read_scenario(std::path::Path::new(path)).unwrap();
+        let (collisions, t_rare) = drive(&s, &|_, _| false, 20);
+        assert_eq!(collisions, 0);
+        // A robot whose next move waits reads on every tick, so the fleet is not later than
+        // with everyone reading every tick (a robot that waited on old news would be: 77 s
+        // against 40.5 s when every robot read once a second regardless).
+        let (_, t_every) = drive(&s, &|_, _| false, 1);
+        assert!(t_rare <= t_every + 1.0, "{t_rare} s against {t_every} s");
+        let stalled = |r: usize, t: f64| r == 0 && (2.0..8.0).contains(&t);
+        let (collisions, _) = drive(&Scenario::default_scenario(), &stalled, 20);
         assert_eq!(collisions, 0);
     }
 
@@ -1762,9 +1802,9 @@ goal = [7, 1]
         // Robot 1 (highest priority, crossing the middle) freezes for 6 s early on: everyone
         // whose plan follows it through a cell must wait for it.
         let stalled = |r: usize, t: f64| r == 0 && (2.0..8.0).contains(&t);
-        let (collisions, t_stalled) = drive(&Scenario::default_scenario(), &stalled);
+        let (collisions, t_stalled) = drive(&Scenario::default_scenario(), &stalled, 1);
         assert_eq!(collisions, 0);
-        let (_, t_free) = drive(&Scenario::default_scenario(), &|_, _| false);
+        let (_, t_free) = drive(&Scenario::default_scenario(), &|_, _| false, 1);
         assert!(t_stalled > t_free);
     }
 }

@@ -27,6 +27,11 @@ const SIM_RECHECK: Duration = Duration::from_secs(3);
 /// A process that finds another one driving its robot's body gives up after this long (the
 /// simulator may still be finding out that the other one died).
 const OWNER_CONFLICT_PATIENCE: Duration = Duration::from_secs(3);
+/// How often a robot that follows its plan unhindered ([`Agent::is_unhindered`]) takes in
+/// others' statuses and paths when no doorbell or path wake-up asks for it. On every world
+/// sample instead, 256 robots spent more than half of both cores in iceoryx2's `receive`,
+/// which looks through every publisher's connection for each sample and for the empty queue.
+const UNHINDERED_NEWS_EVERY: Duration = Duration::from_millis(100);
 /// How often the publishers connect late subscribers (and deliver them the history).
 const CONNECT_EVERY: Duration = Duration::from_millis(20);
 /// The longest sleep between two looks at the clock.
@@ -153,6 +158,7 @@ fn drive(
     let mut heartbeat = 0u64;
     let mut last_status_wall: Option<Instant> = None;
     let mut last_connect: Option<Instant> = None;
+    let mut last_news: Option<Instant> = None;
     let mut conflict_since: Option<Instant> = None;
     // The simulator's world publisher: the first one heard; any other is an impostor.
     let mut world_source: Option<u128> = None;
@@ -245,7 +251,14 @@ fn drive(
             // drain would find their departures with their last samples unread (which the
             // few expired-connection slots of a robot process cannot hold for everyone).
             let run_over = world.header.flags & WORLD_RUN_OVER != 0;
-            if world_known && !light && !run_over {
+            // Woken by a doorbell or a path wake-up (a rejoin), a robot always looks.
+            let news_due = !agent.is_unhindered()
+                || wake.fired(0)
+                || wake.fired(2)
+                || last_news.is_none_or(|t: Instant| t.elapsed() >= UNHINDERED_NEWS_EVERY);
+            let take_news = world_known && !light && !run_over && news_due;
+            if take_news {
+                last_news = Some(Instant::now());
                 paths_in.drain(|header, cells| {
                     let r = (header.robot as usize).wrapping_sub(1);
                     let newest = (r < n).then(|| agent.newest_stamp_of(r)).flatten();
@@ -274,7 +287,7 @@ fn drive(
             // Statuses matter for driving and for a new generation's start cells; a robot
             // that waits only for paths (its turn, or the rest of the epoch) leaves them
             // queued (the queues keep the newest).
-            if world_known && !light && !run_over && agent.needs_statuses() {
+            if take_news && agent.needs_statuses() {
                 status_in.drain(|s| {
                     // First the message itself, then who sent it, then whether it is news.
                     let status = match validate_status(&s, grid, n, None) {
