@@ -8,10 +8,18 @@
 #   scripts/bench-runtime.sh [N...]      (default: 32 128 256)
 #
 # MAP and SCEN default to warehouse-10-20-10-2-1 random-1 in ../shared/benchmarks.
+# It measures the binaries a deployment ships: `cargo build --profile deploy` (the release
+# build with link-time optimisation and no unwinding; Cargo.toml), or FLEET_BIN=DIR.
 set -euo pipefail
 
 here="$(cd "$(dirname "$0")/.." && pwd)"
-bin="${FLEET_BIN:-${CARGO_TARGET_DIR:-$here/target}/release}"
+bin="${FLEET_BIN:-${CARGO_TARGET_DIR:-$here/target}/deploy}"
+for b in fleet fleet-robot fleet-sim; do
+    if [ ! -x "$bin/$b" ]; then
+        echo "bench-runtime: no $bin/$b; build it with: cargo build --profile deploy --bins" >&2
+        exit 2
+    fi
+done
 map="${MAP:-$here/../shared/benchmarks/maps/warehouse-10-20-10-2-1.map}"
 scen="${SCEN:-$here/../shared/benchmarks/scen/warehouse-10-20-10-2-1-random-1.scen}"
 speed="${SPEED:-10}"
