@@ -192,6 +192,22 @@ fn open_event<S: iceoryx2::service::Service>(
         .map_err(|e| open_error(topic)(&e))
 }
 
+/// A subscriber of `service`, without a listener.
+fn reader<S, P, H>(service: &PubSub<S, P, H>, topic: Topic) -> Result<Reader<S, P, H>, BusError>
+where
+    S: iceoryx2::service::Service,
+    P: Debug + IceoryxSend + ?Sized + 'static,
+    H: Debug + ZeroCopySend + 'static,
+{
+    Ok(Reader {
+        topic,
+        subscriber: service
+            .subscriber_builder()
+            .create()
+            .map_err(|e| port_error(topic, "subscriber", e))?,
+    })
+}
+
 impl<S: iceoryx2::service::Service> Bus<S> {
     /// Creates the node `node_name` with `config` and opens the run's services. `departing`
     /// is how many publishers may leave with samples this node has not read yet, and keep
@@ -257,6 +273,22 @@ impl<S: iceoryx2::service::Service> Bus<S> {
             .map_err(|e| port_error(topic, "listener", e))
     }
 
+    /// A subscriber of `service` with the listener of its event service.
+    fn inlet<P, H>(
+        &self,
+        service: &PubSub<S, P, H>,
+        topic: Topic,
+    ) -> Result<Inlet<S, P, H>, BusError>
+    where
+        P: Debug + IceoryxSend + ?Sized + 'static,
+        H: Debug + ZeroCopySend + 'static,
+    {
+        Ok(Inlet {
+            reader: reader(service, topic)?,
+            listener: self.listener(topic)?,
+        })
+    }
+
     /// A publisher of paths; each sample holds up to `shape.max_path_len` cells.
     pub fn path_outlet(&self) -> Result<Outlet<S, [WireCell], PathHeader>, BusError> {
         let publisher = self
@@ -274,21 +306,7 @@ impl<S: iceoryx2::service::Service> Bus<S> {
     }
 
     pub fn path_inlet(&self) -> Result<Inlet<S, [WireCell], PathHeader>, BusError> {
-        Ok(Inlet {
-            reader: self.paths_reader()?,
-            listener: self.listener(Topic::Paths)?,
-        })
-    }
-
-    fn paths_reader(&self) -> Result<Reader<S, [WireCell], PathHeader>, BusError> {
-        Ok(Reader {
-            topic: Topic::Paths,
-            subscriber: self
-                .paths
-                .subscriber_builder()
-                .create()
-                .map_err(|e| port_error(Topic::Paths, "subscriber", e))?,
-        })
+        self.inlet(&self.paths, Topic::Paths)
     }
 
     /// The world publisher (the simulator's); each sample holds one pose per robot.
@@ -308,21 +326,7 @@ impl<S: iceoryx2::service::Service> Bus<S> {
     }
 
     pub fn world_inlet(&self) -> Result<Inlet<S, [BodyPose], WorldHeader>, BusError> {
-        Ok(Inlet {
-            reader: self.world_reader()?,
-            listener: self.listener(Topic::World)?,
-        })
-    }
-
-    fn world_reader(&self) -> Result<Reader<S, [BodyPose], WorldHeader>, BusError> {
-        Ok(Reader {
-            topic: Topic::World,
-            subscriber: self
-                .world
-                .subscriber_builder()
-                .create()
-                .map_err(|e| port_error(Topic::World, "subscriber", e))?,
-        })
+        self.inlet(&self.world, Topic::World)
     }
 
     pub fn wheels_outlet(&self) -> Result<Outlet<S, WheelCommand, ()>, BusError> {
@@ -338,21 +342,7 @@ impl<S: iceoryx2::service::Service> Bus<S> {
     }
 
     pub fn wheels_inlet(&self) -> Result<Inlet<S, WheelCommand, ()>, BusError> {
-        Ok(Inlet {
-            reader: self.wheels_reader()?,
-            listener: self.listener(Topic::Wheels)?,
-        })
-    }
-
-    fn wheels_reader(&self) -> Result<Reader<S, WheelCommand, ()>, BusError> {
-        Ok(Reader {
-            topic: Topic::Wheels,
-            subscriber: self
-                .wheels
-                .subscriber_builder()
-                .create()
-                .map_err(|e| port_error(Topic::Wheels, "subscriber", e))?,
-        })
+        self.inlet(&self.wheels, Topic::Wheels)
     }
 
     pub fn status_outlet(&self) -> Result<Outlet<S, StatusMessage, ()>, BusError> {
@@ -368,26 +358,16 @@ impl<S: iceoryx2::service::Service> Bus<S> {
     }
 
     pub fn status_inlet(&self) -> Result<Inlet<S, StatusMessage, ()>, BusError> {
-        Ok(Inlet {
-            reader: self.status_reader()?,
-            listener: self.listener(Topic::Status)?,
-        })
+        self.inlet(&self.status, Topic::Status)
     }
 
     /// Statuses without wake-ups, for a robot: it takes them in on the passes its world
     /// samples and doorbell cause. While the clock runs every status is sent with a
     /// notification, and each listener on the status service is one more system call per
-    /// status for the sender: with a listener in every robot, 256 robots made ~650,000 of
-    /// them a second for wake-ups nobody slept on.
+    /// status for the sender: with a listener in every robot, 256 robots made hundreds of
+    /// thousands of them a second for wake-ups nobody slept on.
     pub fn status_reader(&self) -> Result<Reader<S, StatusMessage, ()>, BusError> {
-        Ok(Reader {
-            topic: Topic::Status,
-            subscriber: self
-                .status
-                .subscriber_builder()
-                .create()
-                .map_err(|e| port_error(Topic::Status, "subscriber", e))?,
-        })
+        reader(&self.status, Topic::Status)
     }
 
     /// Robot `robot`'s doorbell service. Only its own robot creates it (`create`); the others
