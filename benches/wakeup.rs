@@ -10,7 +10,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use fleet::bus::{run_loop, Bus, Flow, Ipc, RunNamespace};
-use fleet::protocol::{PathHeader, RunShape, WireCell};
+use fleet::protocol::{expired_connections, PathHeader, RunShape, WireCell};
 
 const PONG: &str = "--pong";
 
@@ -34,7 +34,8 @@ fn header(robot: u32, epoch: u32) -> PathHeader {
 fn pong(run: &str, trips: usize) {
     let ns = RunNamespace::for_run(run).expect("run name");
     let config = ns.enter().expect("enter the run");
-    let bus = Bus::<Ipc>::join(&config, "pong", shape()).expect("join");
+    let bus = Bus::<Ipc>::join(&config, "pong", shape(), expired_connections(true, shape()))
+        .expect("join");
     let inlet = bus.path_inlet().expect("inlet");
     let outlet = bus.path_outlet().expect("outlet");
     let mine = bus.doorbell_listener(2).expect("doorbell");
@@ -77,7 +78,8 @@ fn main() {
     let run = format!("wakeup-{}", std::process::id());
     let ns = RunNamespace::for_run(&run).expect("run name");
     let config = ns.enter().expect("enter the run");
-    let bus = Bus::<Ipc>::join(&config, "ping", shape()).expect("join");
+    let bus = Bus::<Ipc>::join(&config, "ping", shape(), expired_connections(true, shape()))
+        .expect("join");
     let inlet = bus.path_inlet().expect("inlet");
     let outlet = bus.path_outlet().expect("outlet");
     let mine = bus.doorbell_listener(1).expect("doorbell");
