@@ -201,3 +201,38 @@ fn bad_input_is_one_line_and_exit_2() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("robot id 9"), "{stderr}");
 }
+
+#[test]
+fn a_run_cut_short_by_its_timeout_leaves_no_process_and_no_shared_memory() {
+    // 64 robots in real time need minutes; after 4 s the supervisor stops them all, most by
+    // SIGKILL, and what their dead nodes leave must go with the run.
+    let mut run = Run::new("timeout");
+    let summary = run.file("summary.json");
+    let config = repo("configs/warehouse-64.toml");
+    run.start(
+        &[
+            config.to_str().unwrap(),
+            "--speed",
+            "1",
+            "--timeout",
+            "4",
+            "--summary",
+            summary.to_str().unwrap(),
+        ],
+        &[],
+    );
+    let code = run.wait().code().unwrap_or(-1);
+    let log = run.log();
+    assert_eq!(code, 1, "log:\n{log}");
+    assert!(log.contains("fleet up: timed out after 4 s"), "log:\n{log}");
+    assert!(
+        log.contains("still running at the end of the run; killing it"),
+        "log:\n{log}"
+    );
+    assert!(run.summary()["reached"].as_u64().unwrap() < 64);
+    assert!(
+        run.wait_for_no_processes(std::time::Duration::from_secs(10)),
+        "log:\n{log}"
+    );
+    assert_eq!(run.shm_files(), 0, "the run's shared memory is removed");
+}

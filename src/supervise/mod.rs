@@ -125,7 +125,13 @@ pub fn up(
     let ns = RunNamespace::for_run(&run)?;
     // Whatever happens below, the run's files go when this guard does (children first).
     let _cleanup = NamespaceGuard(ns.clone());
-    let config = ns.enter()?;
+    let mut config = ns.enter()?;
+    // The supervisor's node goes last, after every process of the run, and the guard above
+    // then removes all of the run's files by their prefix. iceoryx2's own cleanup of dead
+    // nodes as a node goes would do the same slowly after a run whose processes were killed:
+    // it lists the whole shared-memory directory for every port of every dead node (a
+    // minute after a 128-robot run ended by --timeout).
+    config.global.node.cleanup_dead_nodes_on_destruction = false;
     let n = scenario.robots.len();
     let shape = RunShape::new(n, &scenario.grid);
     let bus = Bus::<Ipc>::join(
