@@ -100,10 +100,7 @@ impl BucketQueue {
         while self.waiting == 0 {
             self.current += 1;
             self.lowest_h = usize::MAX;
-            let Some(bucket) = self.later.get_mut(self.current) else {
-                return None;
-            };
-            let mut bucket = std::mem::take(bucket);
+            let mut bucket = std::mem::take(self.later.get_mut(self.current)?);
             for &(h, node) in &bucket {
                 self.push_current(h as usize, node);
             }

@@ -209,6 +209,10 @@ fn cell_under(grid: &Grid, pose: Pose, cell_m: f64) -> Option<CellIndex> {
     grid.is_free(cell).then(|| grid.index(cell))
 }
 
+/// A robot's own rejoin path: the path, the plan it joins (every robot's path), its t0 and
+/// the world's rejoin count it was planned with.
+type OwnRejoin = (Vec<CellIndex>, Vec<Vec<CellIndex>>, f64, u32);
+
 /// One generation's planning problem and progress.
 #[derive(Debug, Clone)]
 struct Generation {
@@ -271,9 +275,8 @@ pub struct Agent {
     next_rejoin_s: f64,
     /// Others' rejoin paths, until the simulator accepts them.
     pending_rejoins: Vec<ReceivedPath>,
-    /// This robot's own rejoin, published and awaiting the simulator's word: the path, the
-    /// plan it joins, its t0 and the rejoin count it was planned with.
-    my_rejoin: Option<(Vec<CellIndex>, Vec<Vec<CellIndex>>, f64, u32)>,
+    /// This robot's own rejoin, published and awaiting the simulator's word.
+    my_rejoin: Option<OwnRejoin>,
     /// The table this robot will plan the current stamp against, with the robots above it
     /// reserved so far.
     partial_table: Option<PartialTable>,
