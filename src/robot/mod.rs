@@ -1751,10 +1751,15 @@ goal = [7, 1]
         (world.collisions(), phases, rejoined)
     }
 
+    /// The repository's 64-robot warehouse config.
+    fn warehouse_64() -> Scenario {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/warehouse-64.toml");
+        crate::map::read_scenario(std::path::Path::new(path)).unwrap()
+    }
+
     #[test]
     fn a_lost_robot_is_planned_around_and_its_restart_rejoins_without_contact() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/warehouse-64.toml");
-        let s = crate::map::read_scenario(std::path::Path::new(path)).unwrap();
+        let s = warehouse_64();
         for (victim, lost_at, back_at) in [(0, 4.0, 9.0), (20, 7.3, 8.0), (40, 2.0, 20.0)] {
             let (collisions, phases, rejoined) = drive_with_loss(&s, victim, lost_at, back_at);
             assert_eq!(collisions, 0, "robot {victim} lost at {lost_at} s");
@@ -1775,8 +1780,7 @@ goal = [7, 1]
 
     #[test]
     fn warehouse_64_robots_drive_to_their_goals_without_contact() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/warehouse-64.toml");
-        let s = crate::map::read_scenario(std::path::Path::new(path)).unwrap();
+        let s = warehouse_64();
         let (collisions, _) = drive(&s, &|_, _| false, 1);
         assert_eq!(collisions, 0);
     }
@@ -1786,8 +1790,7 @@ goal = [7, 1]
         // Unhindered robots read the others' statuses once a sim second (20 ticks): old news
         // only ever holds a robot back, so each still waits wherever its plan follows another
         // robot, and gets there.
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/warehouse-64.toml");
-        let s = crate::map::read_scenario(std::path::Path::new(path)).unwrap();
+        let s = warehouse_64();
         let (collisions, t_rare) = drive(&s, &|_, _| false, 20);
         assert_eq!(collisions, 0);
         // A robot whose next move waits reads on every tick, so the fleet is not later than
