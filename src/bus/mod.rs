@@ -357,15 +357,10 @@ impl<S: iceoryx2::service::Service> Bus<S> {
         })
     }
 
-    pub fn status_inlet(&self) -> Result<Inlet<S, StatusMessage, ()>, BusError> {
-        self.inlet(&self.status, Topic::Status)
-    }
-
-    /// Statuses without wake-ups, for a robot: it takes them in on the passes its world
-    /// samples and doorbell cause. While the clock runs every status is sent with a
-    /// notification, and each listener on the status service is one more system call per
-    /// status for the sender: with a listener in every robot, 256 robots made hundreds of
-    /// thousands of them a second for wake-ups nobody slept on.
+    /// Statuses, without wake-ups: every process takes them in on passes that something else
+    /// causes (its ticks, world samples, doorbells), and statuses go out quietly. A listener
+    /// on the status service would cost every sender a system call per status: with one in
+    /// every robot, 256 robots made hundreds of thousands a second that nobody slept on.
     pub fn status_reader(&self) -> Result<Reader<S, StatusMessage, ()>, BusError> {
         reader(&self.status, Topic::Status)
     }
@@ -949,10 +944,10 @@ mod tests {
         };
         outlet.send(status).unwrap();
         let b = Bus::<Local>::join(&cfg, "robot-2", SHAPE, 4).unwrap();
-        let inlet = b.status_inlet().unwrap();
+        let reader = b.status_reader().unwrap();
         outlet.update_connections().unwrap();
         let mut got = Vec::new();
-        inlet.drain(|s| got.push(s)).unwrap();
+        reader.drain(|s| got.push(s)).unwrap();
         assert_eq!(got, vec![status]);
     }
 
@@ -961,13 +956,9 @@ mod tests {
         let cfg = config(&format!("unit-reader-{}", std::process::id()));
         let a = Bus::<Local>::join(&cfg, "robot-1", SHAPE, 4).unwrap();
         let b = Bus::<Local>::join(&cfg, "robot-2", SHAPE, 4).unwrap();
-        let listeners = || {
-            a.event(Topic::Status)
-                .dynamic_config()
-                .number_of_listeners()
-        };
+        let listeners = |topic| a.event(topic).dynamic_config().number_of_listeners();
         let reader = b.status_reader().unwrap();
-        assert_eq!(listeners(), 0, "a reader adds no listener");
+        assert_eq!(listeners(Topic::Status), 0, "a reader adds no listener");
         let outlet = a.status_outlet().unwrap();
         let status = StatusMessage {
             robot: 1,
@@ -978,8 +969,8 @@ mod tests {
         let mut got = Vec::new();
         reader.drain(|s| got.push(s)).unwrap();
         assert_eq!(got, vec![status]);
-        let _inlet = b.status_inlet().unwrap();
-        assert_eq!(listeners(), 1, "an inlet does");
+        let _inlet = b.path_inlet().unwrap();
+        assert_eq!(listeners(Topic::Paths), 1, "an inlet does");
     }
 
     #[test]

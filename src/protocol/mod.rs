@@ -39,7 +39,8 @@ pub enum Topic {
     World,
     /// Wheel speeds from each robot to the simulator.
     Wheels,
-    /// Each robot's phase, epoch, step reached and heartbeat.
+    /// Each robot's phase, epoch, step reached and heartbeat. Sent without a wake-up: every
+    /// process reads statuses on passes something else causes (see `Bus::status_reader`).
     Status,
 }
 

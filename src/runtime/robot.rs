@@ -435,15 +435,12 @@ fn drive(
             let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= heartbeat_every);
             if actions.status_changed || heartbeat_due {
                 heartbeat += 1;
-                let status = agent.status(heartbeat, now_s).to_wire(grid);
-                if running {
-                    status_out.send(status)?;
-                } else {
-                    // Before the clock runs nobody needs a status at once (the simulator
-                    // and the supervisor look at least every 100 ms), and a wake-up of both
-                    // per robot planned costs the planning chain as much as a search.
-                    status_out.send_quietly(status)?;
-                }
+                // Without a wake-up: nobody sleeps on statuses. The simulator reads them on
+                // every tick (and every 100 ms while the clock holds), the supervisor with its
+                // world samples, robots on their own passes; a wake-up of both per status cost
+                // the planning chain as much as a search, and while the fleet drives a pass of
+                // each per status (thousands a second with 256 robots).
+                status_out.send_quietly(agent.status(heartbeat, now_s).to_wire(grid))?;
                 last_status_wall = Some(Instant::now());
             }
             if run_over {

@@ -252,7 +252,7 @@ fn simulate(
     let validation = Validation::new(scenario, bus.shape().max_path_len);
     let world_out = bus.world_outlet()?;
     let wheels_in = bus.wheels_inlet()?;
-    let status_in = bus.status_inlet()?;
+    let status_in = bus.status_reader()?;
     let paths_in = bus.path_inlet()?;
 
     let tick_s = 1.0 / scenario.controller.control_hz;
@@ -277,11 +277,7 @@ fn simulate(
     let lockstep_grace = options.failure_timeout.max(LOCKSTEP_GRACE_MIN);
 
     let outcome = run_until_error(
-        &[
-            status_in.listener(),
-            paths_in.listener(),
-            wheels_in.listener(),
-        ],
+        &[paths_in.listener(), wheels_in.listener()],
         Some(interval),
         interval.min(HOLD_PUBLISH),
         |_wake| -> Result<Flow, RuntimeError> {

@@ -140,7 +140,7 @@ pub fn up(
         shape,
         crate::protocol::expired_connections(false, shape),
     )?;
-    let status_in = bus.status_inlet()?;
+    let status_in = bus.status_reader()?;
     let world_in = bus.world_inlet()?;
     let paths_in = bus.path_inlet()?;
 
@@ -210,11 +210,7 @@ pub fn up(
     let mut rss_taken = false;
     let mut world_source: Option<u128> = None;
     let end = run_until_error(
-        &[
-            status_in.listener(),
-            world_in.listener(),
-            paths_in.listener(),
-        ],
+        &[world_in.listener(), paths_in.listener()],
         None,
         Duration::from_millis(100),
         |_| -> Result<Flow, RuntimeError> {
