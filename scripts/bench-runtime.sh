@@ -9,7 +9,7 @@
 #
 # MAP and SCEN default to warehouse-10-20-10-2-1 random-1 in ../shared/benchmarks.
 # It measures the binaries a deployment ships: `cargo build --profile deploy` (the release
-# build with link-time optimisation and no unwinding; Cargo.toml), or FLEET_BIN=DIR.
+# build with link-time optimisation; Cargo.toml), or FLEET_BIN=DIR.
 set -euo pipefail
 
 here="$(cd "$(dirname "$0")/.." && pwd)"
