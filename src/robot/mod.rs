@@ -1254,10 +1254,7 @@ impl Agent {
     /// further, so an older one holds it back at worst, and the moment its next move does
     /// wait on someone it is no longer unhindered.
     pub fn is_unhindered(&self) -> bool {
-        matches!(
-            self.phase,
-            Phase::Executing | Phase::Arrived | Phase::NoPath
-        ) && !self.is_waiting()
+        self.phase.has_final_plan() && !self.is_waiting()
     }
 
     /// The status to publish now.
