@@ -109,17 +109,12 @@ impl Children {
         self.running.clear();
     }
 
-    /// The resident set size (KiB, from /proc) of every running robot process.
-    pub fn robot_rss_kib(&self) -> Vec<u64> {
+    /// The memory of every running robot process, from /proc.
+    pub fn robot_memory(&self) -> Vec<ProcessMemory> {
         self.running
             .iter()
             .filter(|(name, _)| name.starts_with("fleet-robot"))
-            .filter_map(|(_, child)| {
-                let status =
-                    std::fs::read_to_string(format!("/proc/{}/status", child.id())).ok()?;
-                let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
-                line.split_whitespace().nth(1)?.parse().ok()
-            })
+            .filter_map(|(_, child)| ProcessMemory::of(child.id()))
             .collect()
     }
 
@@ -139,5 +134,84 @@ impl Drop for Children {
             let _ = child.kill();
             let _ = child.wait();
         }
+    }
+}
+
+/// How much memory one process holds, KiB. Resident pages of shared memory and of the
+/// executable are counted in full by every process that maps them (RSS); the proportional
+/// set size divides each shared page among the processes that map it, and private pages are
+/// those no other process maps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ProcessMemory {
+    pub rss_kib: u64,
+    pub pss_kib: u64,
+    pub private_kib: u64,
+}
+
+impl ProcessMemory {
+    /// From /proc/PID/smaps_rollup; `None` if the process is gone or the kernel has no such
+    /// file (before Linux 4.14).
+    pub fn of(pid: u32) -> Option<Self> {
+        let text = std::fs::read_to_string(format!("/proc/{pid}/smaps_rollup")).ok()?;
+        Self::parse_smaps_rollup(&text)
+    }
+
+    /// The totals of an smaps_rollup text; `None` without an `Rss:` line.
+    pub fn parse_smaps_rollup(text: &str) -> Option<Self> {
+        let mut memory = Self::default();
+        let mut saw_rss = false;
+        for line in text.lines() {
+            let mut words = line.split_whitespace();
+            let (Some(key), Some(Ok(kib))) = (words.next(), words.next().map(str::parse::<u64>))
+            else {
+                continue;
+            };
+            match key {
+                "Rss:" => {
+                    memory.rss_kib = kib;
+                    saw_rss = true;
+                }
+                "Pss:" => memory.pss_kib = kib,
+                "Private_Clean:" | "Private_Dirty:" => memory.private_kib += kib,
+                _ => {}
+            }
+        }
+        saw_rss.then_some(memory)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn smaps_rollup_totals_are_read_and_private_pages_are_clean_plus_dirty() {
+        let text = "55d0c0000000-7ffd00000000 ---p 00000000 00:00 0    [rollup]\n\
+                    Rss:               12980 kB\n\
+                    Pss:                4566 kB\n\
+                    Pss_Dirty:          4500 kB\n\
+                    Shared_Clean:       7000 kB\n\
+                    Private_Clean:       100 kB\n\
+                    Private_Dirty:      3400 kB\n";
+        let m = ProcessMemory::parse_smaps_rollup(text).unwrap();
+        assert_eq!(
+            m,
+            ProcessMemory {
+                rss_kib: 12980,
+                pss_kib: 4566,
+                private_kib: 3500
+            }
+        );
+        assert_eq!(ProcessMemory::parse_smaps_rollup("Pss: 10 kB\n"), None);
+    }
+
+    #[test]
+    fn this_process_has_resident_memory_and_no_more_pss_than_rss() {
+        let m = ProcessMemory::of(std::process::id()).expect("smaps_rollup of this process");
+        assert!(m.rss_kib > 0);
+        assert!(
+            m.pss_kib <= m.rss_kib && m.private_kib <= m.rss_kib,
+            "{m:?}"
+        );
     }
 }

@@ -21,7 +21,7 @@ use crate::runtime::sim::SimResult;
 use crate::runtime::sim::{DEFAULT_FAILURE_TIMEOUT, DEFAULT_REJOIN_WAIT};
 use crate::runtime::{log_rejected, RuntimeError};
 
-pub use children::{sibling_binary, Children};
+pub use children::{sibling_binary, Children, ProcessMemory};
 pub use summary::{RobotDetail, Summary};
 
 /// What `fleet up` was asked to run.
@@ -90,6 +90,11 @@ pub struct Timings {
     /// Robot processes' resident set size once all had planned, KiB.
     pub rss_kib_mean: f64,
     pub rss_kib_max: u64,
+    /// Their proportional set size then (each shared page divided among the processes that
+    /// map it: the code, and the shared memory every robot maps), KiB.
+    pub pss_kib_mean: f64,
+    /// Their private memory then (pages no other process maps), KiB.
+    pub private_kib_mean: f64,
     /// Spawn of the first robot to every robot's first status.
     pub all_connected_ms: f64,
 }
@@ -256,9 +261,14 @@ pub fn up(
             let all_planned = phases.iter().all(|p| p.is_some_and(Phase::has_final_plan));
             if all_planned && !rss_taken {
                 rss_taken = true;
-                let rss = children.robot_rss_kib();
-                timings.rss_kib_max = rss.iter().copied().max().unwrap_or(0);
-                timings.rss_kib_mean = rss.iter().sum::<u64>() as f64 / rss.len().max(1) as f64;
+                let memory = children.robot_memory();
+                let mean = |kib: fn(&ProcessMemory) -> u64| {
+                    memory.iter().map(kib).sum::<u64>() as f64 / memory.len().max(1) as f64
+                };
+                timings.rss_kib_max = memory.iter().map(|m| m.rss_kib).max().unwrap_or(0);
+                timings.rss_kib_mean = mean(|m| m.rss_kib);
+                timings.pss_kib_mean = mean(|m| m.pss_kib);
+                timings.private_kib_mean = mean(|m| m.private_kib);
             }
             progress.show(&phases, sim_time_s);
             for (name, status) in children.newly_exited() {
