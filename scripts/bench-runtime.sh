@@ -8,15 +8,16 @@
 #   scripts/bench-runtime.sh [N...]      (default: 32 128 256)
 #
 # MAP and SCEN default to warehouse-10-20-10-2-1 random-1 in ../shared/benchmarks.
-# It measures the binaries a deployment ships: `cargo build --profile deploy` (the release
-# build with link-time optimisation; Cargo.toml), or FLEET_BIN=DIR.
+# It measures the binaries a deployment ships, from scripts/build-deploy.sh (the release
+# build with link-time optimisation, linked statically), or FLEET_BIN=DIR.
 set -euo pipefail
 
 here="$(cd "$(dirname "$0")/.." && pwd)"
-bin="${FLEET_BIN:-${CARGO_TARGET_DIR:-$here/target}/deploy}"
+host="$(rustc -vV | sed -n 's/^host: //p')"
+bin="${FLEET_BIN:-${CARGO_TARGET_DIR:-$here/target}/$host/deploy}"
 for b in fleet fleet-robot fleet-sim; do
     if [ ! -x "$bin/$b" ]; then
-        echo "bench-runtime: no $bin/$b; build it with: cargo build --profile deploy --bins" >&2
+        echo "bench-runtime: no $bin/$b; build it with: scripts/build-deploy.sh" >&2
         exit 2
     fi
 done
