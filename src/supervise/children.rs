@@ -97,6 +97,18 @@ impl Children {
         }
     }
 
+    /// Sends SIGINT to the running child `name`, as Ctrl-C on the terminal would: for a child
+    /// in a session of its own (see [`own_session`]), which the terminal's signal misses.
+    pub fn interrupt(&self, name: &str) {
+        for (_, child) in self.running.iter().filter(|(n, _)| n == name) {
+            if let Ok(pid) = libc::pid_t::try_from(child.id()) {
+                // SAFETY: kill(2) takes no pointers; the pid is a child not yet reaped, so it
+                // names this child and no other process.
+                unsafe { libc::kill(pid, libc::SIGINT) };
+            }
+        }
+    }
+
     /// SIGKILLs and reaps every child still running.
     pub fn kill_all(&mut self) {
         for (name, child) in &mut self.running {
@@ -134,6 +146,25 @@ impl Drop for Children {
             let _ = child.kill();
             let _ = child.wait();
         }
+    }
+}
+
+/// Starts `command` in a session of its own. Linux's autogroup scheduler shares the CPU
+/// fairly between sessions first, and between the processes of a session after that: the
+/// simulator alone in its session gets up to half of a loaded machine against every robot
+/// process together, instead of one share in N + 1. With 256 robots on two cores it had
+/// 1 % of the CPU, went unheard for longer than robots wait for a live simulator, and the
+/// run fell apart. (Without autogroup, or under a cgroup manager, nothing changes.)
+pub fn own_session(command: &mut Command) -> &mut Command {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: the hook runs in the forked child before exec and calls only setsid(2), which
+    // is async-signal-safe and touches no memory; it cannot fail in a fresh child (not a
+    // group leader), and if it did the child would merely stay in this session.
+    unsafe {
+        command.pre_exec(|| {
+            libc::setsid();
+            Ok(())
+        })
     }
 }
 

@@ -21,7 +21,7 @@ use crate::runtime::sim::SimResult;
 use crate::runtime::sim::{DEFAULT_FAILURE_TIMEOUT, DEFAULT_REJOIN_WAIT};
 use crate::runtime::{log_rejected, RuntimeError};
 
-pub use children::{sibling_binary, Children, ProcessMemory};
+pub use children::{own_session, sibling_binary, Children, ProcessMemory};
 pub use summary::{RobotDetail, Summary};
 
 /// What `fleet up` was asked to run.
@@ -176,6 +176,7 @@ pub fn up(
     if let Some(trace) = &options.trace {
         sim.arg("--trace").arg(absolute(trace));
     }
+    own_session(&mut sim);
     if !options.gate {
         children.spawn("fleet-sim", &mut sim)?;
     }
@@ -310,6 +311,8 @@ pub fn up(
     let end = end?;
     if end == LoopEnd::Signal {
         ending = Ending::Interrupted;
+        // Ctrl-C reached the terminal's session; the simulator is in its own.
+        children.interrupt("fleet-sim");
     }
     if let (Some(first), Some(last)) = (
         first_world,
