@@ -104,8 +104,16 @@ pub struct ServiceSettings {
 pub const EXTRA_NODES: usize = 8;
 
 /// A robot sends a status at least this often (wall time) while the clock runs, so that a
-/// live robot is seen as live.
+/// live robot is seen as live (less often in a large fleet: [`heartbeat_period`]).
 pub const HEARTBEAT_RUNNING: Duration = Duration::from_millis(100);
+/// The most heartbeat deliveries a second the fleet makes while the clock runs, all robots
+/// together. Every heartbeat goes to every robot (and the tools), N × (N + 8) deliveries per
+/// period, each a write into another process's queue and a read and a check there; unlike
+/// the statuses that report progress, which come as fast as the clock lets the robots move,
+/// heartbeats come on wall time, however slowly the machine runs the fleet. At 100 ms, 256
+/// robots made 676,000 a second, which a slower two-core VM could not keep up with: the
+/// robots fell behind the clock's ticks, were declared lost, and the run fell apart.
+pub const HEARTBEAT_DELIVERIES_PER_S: usize = 100_000;
 /// The heartbeat while the clock holds (planning before the run, repair rounds). The
 /// simulator then counts silence as a loss only after its start-up grace (20 s or more) and
 /// finds a dead process by its node, while every heartbeat goes to every robot's queue: with
@@ -113,11 +121,15 @@ pub const HEARTBEAT_RUNNING: Duration = Duration::from_millis(100);
 /// chain needs.
 pub const HEARTBEAT_HOLDING: Duration = Duration::from_secs(1);
 
-/// The heartbeat period in force: what a robot sends at, and what the simulator counts
-/// silence in.
-pub fn heartbeat_period(clock_running: bool) -> Duration {
+/// The heartbeat period in force in a fleet of `robots`: what a robot sends at, and what the
+/// simulator counts silence in. While the clock runs, 100 ms up to ~96 robots, then as long
+/// as keeps the fleet's heartbeats within [`HEARTBEAT_DELIVERIES_PER_S`] (174 ms at 128
+/// robots, 676 ms at 256), never longer than the holding heartbeat.
+pub fn heartbeat_period(clock_running: bool, robots: usize) -> Duration {
     if clock_running {
-        HEARTBEAT_RUNNING
+        let deliveries = robots as f64 * (robots + EXTRA_NODES) as f64;
+        let spread = Duration::from_secs_f64(deliveries / HEARTBEAT_DELIVERIES_PER_S as f64);
+        spread.clamp(HEARTBEAT_RUNNING, HEARTBEAT_HOLDING)
     } else {
         HEARTBEAT_HOLDING
     }
@@ -488,6 +500,30 @@ impl ReceivedStatus {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_running_heartbeat_slows_with_the_fleet_so_its_deliveries_stay_bounded() {
+        for robots in [1, 8, 64] {
+            assert_eq!(
+                heartbeat_period(true, robots),
+                HEARTBEAT_RUNNING,
+                "{robots}"
+            );
+        }
+        let mut last = HEARTBEAT_RUNNING;
+        for robots in [128, 256, 300] {
+            let period = heartbeat_period(true, robots);
+            assert!(period > last, "{robots}: {period:?}");
+            let per_s = (robots * (robots + EXTRA_NODES)) as f64 / period.as_secs_f64();
+            assert!(
+                per_s <= HEARTBEAT_DELIVERIES_PER_S as f64 * 1.001,
+                "{robots}: {per_s}"
+            );
+            last = period;
+        }
+        assert_eq!(heartbeat_period(true, 10_000), HEARTBEAT_HOLDING);
+        assert_eq!(heartbeat_period(false, 8), HEARTBEAT_HOLDING);
+    }
 
     #[test]
     fn phase_round_trips_through_the_wire() {

@@ -340,7 +340,7 @@ fn drive(
             }
             let now_s = world.header.sim_time_s;
             let running = world.header.flags & WORLD_CLOCK_RUNNING != 0;
-            let heartbeat_every = crate::protocol::heartbeat_period(running);
+            let heartbeat_every = crate::protocol::heartbeat_period(running, n);
             let due = last_control_s.is_none_or(|t| now_s - t >= 0.5 * control_period_s);
             let pose = (fresh_world && running && due).then(|| {
                 let b = world.bodies[me - 1];

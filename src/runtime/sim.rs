@@ -418,7 +418,7 @@ fn simulate(
             // Who is lost: a dead process (iceoryx2 keeps its node until it is cleaned up),
             // or one silent past the failure timeout.
             let suspect_after =
-                SUSPECT_AFTER_HEARTBEATS * crate::protocol::heartbeat_period(running);
+                SUSPECT_AFTER_HEARTBEATS * crate::protocol::heartbeat_period(running, n);
             let suspect = live
                 .robots
                 .iter()
