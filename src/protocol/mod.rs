@@ -122,9 +122,9 @@ pub const HEARTBEAT_DELIVERIES_PER_S: usize = 100_000;
 pub const HEARTBEAT_HOLDING: Duration = Duration::from_secs(1);
 
 /// The heartbeat period in force in a fleet of `robots`: what a robot sends at, and what the
-/// simulator counts silence in. While the clock runs, 100 ms up to ~96 robots, then as long
-/// as keeps the fleet's heartbeats within [`HEARTBEAT_DELIVERIES_PER_S`] (174 ms at 128
-/// robots, 676 ms at 256), never longer than the holding heartbeat.
+/// simulator counts silence in. While the clock runs: 100 ms up to ~96 robots, beyond that
+/// the period that keeps the fleet's heartbeats within [`HEARTBEAT_DELIVERIES_PER_S`] (174 ms
+/// at 128 robots, 676 ms at 256), and never longer than the holding heartbeat.
 pub fn heartbeat_period(clock_running: bool, robots: usize) -> Duration {
     if clock_running {
         let deliveries = robots as f64 * (robots + EXTRA_NODES) as f64;

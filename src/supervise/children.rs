@@ -155,7 +155,7 @@ impl Drop for Children {
 /// process together, instead of one share in N + 1. With 256 robots on two cores it had
 /// 1 % of the CPU, went unheard for longer than robots wait for a live simulator, and the
 /// run fell apart. (Without autogroup, or under a cgroup manager, nothing changes.)
-pub fn own_session(command: &mut Command) -> &mut Command {
+pub(crate) fn own_session(command: &mut Command) -> &mut Command {
     use std::os::unix::process::CommandExt;
     // SAFETY: the hook runs in the forked child before exec and calls only setsid(2), which
     // is async-signal-safe and touches no memory; it cannot fail in a fresh child (not a

@@ -21,7 +21,8 @@ use crate::runtime::sim::SimResult;
 use crate::runtime::sim::{DEFAULT_FAILURE_TIMEOUT, DEFAULT_REJOIN_WAIT};
 use crate::runtime::{log_rejected, RuntimeError};
 
-pub use children::{own_session, sibling_binary, Children, ProcessMemory};
+use children::own_session;
+pub use children::{sibling_binary, Children, ProcessMemory};
 pub use summary::{RobotDetail, Summary};
 
 /// What `fleet up` was asked to run.
@@ -213,7 +214,7 @@ pub fn up(
     };
     let mut first_world: Option<Instant> = None;
     let mut path_arrivals: Vec<Option<(u32, Instant)>> = vec![None; n];
-    let mut rss_taken = false;
+    let mut memory_taken = false;
     let mut world_source: Option<u128> = None;
     let end = run_until_error(
         &[world_in.listener(), paths_in.listener()],
@@ -260,8 +261,8 @@ pub fn up(
                 sim_spawned = true;
             }
             let all_planned = phases.iter().all(|p| p.is_some_and(Phase::has_final_plan));
-            if all_planned && !rss_taken {
-                rss_taken = true;
+            if all_planned && !memory_taken {
+                memory_taken = true;
                 let memory = children.robot_memory();
                 let mean = |kib: fn(&ProcessMemory) -> u64| {
                     memory.iter().map(kib).sum::<u64>() as f64 / memory.len().max(1) as f64
