@@ -301,7 +301,7 @@ impl<S: iceoryx2::service::Service> Bus<S> {
         Ok(Outlet {
             topic: Topic::Paths,
             publisher,
-            notifier: self.notifier(Topic::Paths)?,
+            notifier: Some(self.notifier(Topic::Paths)?),
         })
     }
 
@@ -321,7 +321,7 @@ impl<S: iceoryx2::service::Service> Bus<S> {
         Ok(Outlet {
             topic: Topic::World,
             publisher,
-            notifier: self.notifier(Topic::World)?,
+            notifier: Some(self.notifier(Topic::World)?),
         })
     }
 
@@ -337,7 +337,7 @@ impl<S: iceoryx2::service::Service> Bus<S> {
                 .publisher_builder()
                 .create()
                 .map_err(|e| port_error(Topic::Wheels, "publisher", e))?,
-            notifier: self.notifier(Topic::Wheels)?,
+            notifier: Some(self.notifier(Topic::Wheels)?),
         })
     }
 
@@ -345,6 +345,8 @@ impl<S: iceoryx2::service::Service> Bus<S> {
         self.inlet(&self.wheels, Topic::Wheels)
     }
 
+    /// Statuses go out without wake-ups (see [`Bus::status_reader`]), so the outlet has no
+    /// notifier: `send` and `send_quietly` are the same.
     pub fn status_outlet(&self) -> Result<Outlet<S, StatusMessage, ()>, BusError> {
         Ok(Outlet {
             topic: Topic::Status,
@@ -353,7 +355,7 @@ impl<S: iceoryx2::service::Service> Bus<S> {
                 .publisher_builder()
                 .create()
                 .map_err(|e| port_error(Topic::Status, "publisher", e))?,
-            notifier: self.notifier(Topic::Status)?,
+            notifier: None,
         })
     }
 
@@ -489,7 +491,10 @@ pub struct Outlet<
 > {
     topic: Topic,
     publisher: Publisher<S, P, H>,
-    notifier: Notifier<S>,
+    /// `None` for statuses, which wake nobody (see [`Bus::status_reader`]): a notifier keeps a
+    /// slot (~1.2 KiB of heap) for every possible listener, 160 KiB per robot process at 128
+    /// robots for listeners that never exist.
+    notifier: Option<Notifier<S>>,
 }
 
 impl<S, P, H> Outlet<S, P, H>
@@ -520,10 +525,13 @@ where
     }
 
     fn notify(&self) -> Result<(), BusError> {
-        self.notifier
-            .notify()
-            .map(|_| ())
-            .map_err(|e| self.send_error(e))
+        match &self.notifier {
+            Some(notifier) => notifier
+                .notify()
+                .map(|_| ())
+                .map_err(|e| self.send_error(e)),
+            None => Ok(()),
+        }
     }
 }
 
@@ -952,14 +960,16 @@ mod tests {
     }
 
     #[test]
-    fn a_status_reader_receives_without_a_listener_for_senders_to_ring() {
+    fn statuses_flow_without_a_listener_or_a_notifier() {
         let cfg = config(&format!("unit-reader-{}", std::process::id()));
         let a = Bus::<Local>::join(&cfg, "robot-1", SHAPE, 4).unwrap();
         let b = Bus::<Local>::join(&cfg, "robot-2", SHAPE, 4).unwrap();
         let listeners = |topic| a.event(topic).dynamic_config().number_of_listeners();
+        let notifiers = |topic| a.event(topic).dynamic_config().number_of_notifiers();
         let reader = b.status_reader().unwrap();
         assert_eq!(listeners(Topic::Status), 0, "a reader adds no listener");
         let outlet = a.status_outlet().unwrap();
+        assert_eq!(notifiers(Topic::Status), 0, "a status outlet adds no notifier");
         let status = StatusMessage {
             robot: 1,
             heartbeat: 3,
