@@ -3,7 +3,8 @@
 //!
 //! The clock holds at 0 until every robot's status says it has its final plan (or no path),
 //! so that planning, however long it takes, costs no sim time and robots all start together.
-//! While it holds, the world is published ten times a wall second, as a sign of life.
+//! While it holds, the world is published ten times a wall second, as a sign of life, and
+//! wakes the robots only when it has news for them.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -266,6 +267,8 @@ fn simulate(
     };
     let mut running = false;
     let mut last_publish: Option<Instant> = None;
+    // The newest sample that woke the robots.
+    let mut woken_with: Option<(WorldHeader, Vec<BodyPose>)> = None;
     let mut over_since: Option<Instant> = None;
     let mut bodies = vec![BodyPose::default(); n];
     // Per robot: the sim time of the newest wheel command it sent.
@@ -600,7 +603,24 @@ fn simulate(
                     rejoins: live.rejoins,
                     _reserved: 0,
                 };
-                world_out.send_slice(header, &bodies)?;
+                // While the clock holds, a sample that says what the last one that woke the
+                // robots said is sent without waking anyone: each wake-up of a hundred robots
+                // at once is a hundred passes on two cores, and ten a second of them lay on
+                // the planning chain (a robot whose turn came waited behind them for up to
+                // 24 ms at 128 robots). A robot reads the world on every pass it makes (at
+                // least every 100 ms), so the sign of life still reaches it; what a robot
+                // must act on (the clock, a driver, a lost body, a generation) wakes it.
+                let news = running
+                    || over_since.is_some()
+                    || woken_with.as_ref().is_none_or(|(h, b)| *h != header || *b != bodies);
+                if news {
+                    world_out.send_slice(header, &bodies)?;
+                    let (h, b) = woken_with.get_or_insert_with(Default::default);
+                    *h = header;
+                    b.clone_from(&bodies);
+                } else {
+                    world_out.send_slice_quietly(header, &bodies)?;
+                }
                 last_publish = Some(Instant::now());
             }
             if over_since.is_some_and(|t| t.elapsed() >= LINGER) {
