@@ -1237,6 +1237,13 @@ impl Agent {
         self.gen.tasks.is_some() && self.execution.is_none() && self.final_stamp.is_none()
     }
 
+    /// Whether the robot has published its path of the epoch and waits for the rest of it,
+    /// nothing driven yet: what it still needs comes with the last path of the epoch, whose
+    /// publisher wakes everyone.
+    pub fn waits_for_epoch(&self) -> bool {
+        self.phase == Phase::Planned && self.nothing_driven_yet()
+    }
+
     /// Whether the robot has anything to take from others' statuses now. Not while it waits
     /// for the paths above it, nor once it has published its path of the epoch and waits for
     /// the rest of the epoch (the generation's starts known, nothing to drive): statuses

@@ -32,6 +32,14 @@ const OWNER_CONFLICT_PATIENCE: Duration = Duration::from_secs(3);
 /// sample instead, 256 robots spent more than half of both cores in iceoryx2's `receive`,
 /// which looks through every publisher's connection for each sample and for the empty queue.
 const UNHINDERED_NEWS_EVERY: Duration = Duration::from_millis(100);
+/// How often a robot that has published its path and waits for the rest of the epoch
+/// ([`Agent::waits_for_epoch`]) takes in paths when no path wake-up or doorbell asks for it:
+/// the epoch's last path wakes everyone. On every pass instead (its 100 ms timeouts, which
+/// the sample that opens planning sets off in every robot at once), the robots that had
+/// published took in the paths published since, all together, while the chain went on: at
+/// 128 robots, 15,800 paths were taken in before the last one was out, where the chain
+/// needs the 8,128 of the robots above each robot.
+const EPOCH_WAIT_NEWS_EVERY: Duration = Duration::from_secs(1);
 /// How often the publishers connect late subscribers (and deliver them the history).
 const CONNECT_EVERY: Duration = Duration::from_millis(20);
 /// The longest sleep between two looks at the clock.
@@ -251,11 +259,20 @@ fn drive(
             // drain would find their departures with their last samples unread (which the
             // few expired-connection slots of a robot process cannot hold for everyone).
             let run_over = world.header.flags & WORLD_RUN_OVER != 0;
-            // Woken by a doorbell or a path wake-up (a rejoin), a robot always looks.
-            let news_due = !agent.is_unhindered()
-                || wake.fired(0)
+            // Woken by a doorbell or a path wake-up (a rejoin, the end of an epoch), a robot
+            // always looks. One that follows its plan unhindered, or has published its path
+            // and waits for the rest of the epoch while the clock holds, looks on other
+            // passes only now and then.
+            let looks_every = if agent.waits_for_epoch() && !clock_running {
+                Some(EPOCH_WAIT_NEWS_EVERY)
+            } else if agent.is_unhindered() {
+                Some(UNHINDERED_NEWS_EVERY)
+            } else {
+                None
+            };
+            let news_due = wake.fired(0)
                 || wake.fired(2)
-                || last_news.is_none_or(|t: Instant| t.elapsed() >= UNHINDERED_NEWS_EVERY);
+                || looks_every.is_none_or(|every| last_news.is_none_or(|t| t.elapsed() >= every));
             let take_news = world_known && !light && !run_over && news_due;
             if take_news {
                 last_news = Some(Instant::now());
