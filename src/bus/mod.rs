@@ -969,7 +969,11 @@ mod tests {
         let reader = b.status_reader().unwrap();
         assert_eq!(listeners(Topic::Status), 0, "a reader adds no listener");
         let outlet = a.status_outlet().unwrap();
-        assert_eq!(notifiers(Topic::Status), 0, "a status outlet adds no notifier");
+        assert_eq!(
+            notifiers(Topic::Status),
+            0,
+            "a status outlet adds no notifier"
+        );
         let status = StatusMessage {
             robot: 1,
             heartbeat: 3,

@@ -612,7 +612,9 @@ fn simulate(
                 // must act on (the clock, a driver, a lost body, a generation) wakes it.
                 let news = running
                     || over_since.is_some()
-                    || woken_with.as_ref().is_none_or(|(h, b)| *h != header || *b != bodies);
+                    || woken_with
+                        .as_ref()
+                        .is_none_or(|(h, b)| *h != header || *b != bodies);
                 if news {
                     world_out.send_slice(header, &bodies)?;
                     let (h, b) = woken_with.get_or_insert_with(Default::default);
