@@ -97,6 +97,13 @@ pub fn run(options: &RobotOptions) -> Result<u8, RuntimeError> {
     })
 }
 
+/// Now, in microseconds since the Unix epoch: a clock every process of the machine shares.
+fn unix_micros() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
+}
+
 /// The iceoryx2 node name of robot `id` run by process `incarnation`: the simulator tells a
 /// dead process of a robot from its live successor by it.
 pub fn robot_node_name(id: usize, incarnation: u32) -> String {
@@ -192,6 +199,9 @@ fn drive(
         None,
         IDLE,
         |wake| -> Result<Flow, RuntimeError> {
+            let pass_started = Instant::now();
+            let mut paths_taken = 0u32;
+            let mut take_in_us = 0u64;
             // Below the head of the round, the gate's opening changes nothing by itself: the
             // robot still waits for the paths above it (and its doorbell).
             let awaited_paths = agent.awaits_paths() && (gate_open || !agent.heads_the_round());
@@ -277,6 +287,7 @@ fn drive(
             if take_news {
                 last_news = Some(Instant::now());
                 paths_in.drain(|header, cells| {
+                    paths_taken += 1;
                     let r = (header.robot as usize).wrapping_sub(1);
                     let newest = (r < n).then(|| agent.newest_stamp_of(r)).flatten();
                     match validate_path(header, cells, &validation.context(), newest) {
@@ -300,6 +311,7 @@ fn drive(
                         Err(e) => log_rejected("path", &e),
                     }
                 })?;
+                take_in_us = last_news.map_or(0, |t| t.elapsed().as_micros() as u64);
             }
             // Statuses matter for driving and for a new generation's start cells; a robot
             // that waits only for paths (its turn, or the rest of the epoch) leaves them
@@ -390,6 +402,23 @@ fn drive(
                 agent.step(now_s, pose)
             };
             let step_us = stepped.elapsed().as_micros() as u64;
+            if paths_taken > 0 || actions.publish.is_some() {
+                // The planning chain's passes, one line each (`RUST_LOG=fleet::chain=debug`;
+                // scripts/planning-chain.py reads them): when the pass began, on a clock all
+                // processes share, and where its time went.
+                tracing::debug!(
+                    target: "fleet::chain",
+                    robot = me,
+                    began_unix_us = unix_micros().saturating_sub(pass_started.elapsed().as_micros() as u64),
+                    to_step_us = (stepped - pass_started).as_micros() as u64,
+                    paths_taken,
+                    take_in_us,
+                    step_us,
+                    published = actions.publish.is_some(),
+                    doorbell = wake.fired(2),
+                    "pass"
+                );
+            }
             if let Some(p) = &actions.publish {
                 let cells: Vec<WireCell> = p
                     .cells
