@@ -11,6 +11,7 @@ woke it). This prints, for the first epoch: the chain's length (first pass to la
 out), what the robots did inside that window, and each hop split into the wake-up (previous
 robot's step done -> this robot's pass begins; it includes the previous robot's sending and
 ringing, and is negative when the pass began before), the take-in at the turn and the step.
+Hops pair the paths in the order they went out, which is the chain's order.
 Standard library only.
 """
 import re
@@ -23,13 +24,14 @@ NUMBERS = ("robot", "began_unix_us", "to_step_us", "paths_taken", "take_in_us", 
 def passes(path):
     with open(path, errors="replace") as log:
         for n, line in enumerate(log, 1):
-            if "fleet::chain" not in line:
+            if " fleet::chain: pass " not in line:
                 continue
             f = dict(FIELD.findall(line))
             try:
                 p = {k: int(f[k]) for k in NUMBERS}
             except (KeyError, ValueError):
-                sys.exit(f"{path}:{n}: not a fleet::chain pass line")
+                print(f"{path}:{n}: skipped: a fleet::chain line without its numbers", file=sys.stderr)
+                continue
             p["published"] = f.get("published") == "true"
             yield p
 
@@ -45,7 +47,10 @@ def main():
     for p in every:
         if p["published"]:
             first.setdefault(p["robot"], p)
-    robots = sorted(first)
+    if not first:
+        sys.exit(f"{sys.argv[1]}: no pass published a path")
+    # In the order the paths went out: the chain's order, whatever the robots' priorities.
+    robots = sorted(first, key=lambda r: done(first[r]))
     start = min(p["began_unix_us"] for p in every)
     end = max(done(first[r]) for r in robots)
     inside = [p for p in every if p["began_unix_us"] < end]
@@ -56,11 +61,8 @@ def main():
         f"steps {sum(p['step_us'] for p in inside) / 1e3:.1f} ms"
     )
     hops = []
-    for r in robots[1:]:
-        prev = first.get(r - 1)
-        if prev is None:
-            continue
-        p = first[r]
+    for before, r in zip(robots, robots[1:]):
+        prev, p = first[before], first[r]
         hops.append((done(p) - done(prev), p["began_unix_us"] - done(prev), p["take_in_us"], p["step_us"], p["paths_taken"]))
     if not hops:
         return

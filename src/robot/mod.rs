@@ -1192,9 +1192,11 @@ impl Agent {
     /// the epoch, and every robot must hear of it (the caller then wakes everyone, as it
     /// does for rejoins).
     ///
-    /// A robot kept from the round before, or stuck, wakes the first planners of the round:
-    /// with one wake-up for everyone per record instead, a repair round of 256 robots began
-    /// with 256 x 256 wake-ups at once. Waking more robots ahead (1, 2, 4, 8, ... places on)
+    /// A robot kept from the round before wakes the first planners of the round: with one
+    /// wake-up for everyone per record instead, a repair round of 256 robots began with
+    /// 256 x 256 wake-ups at once. A stuck robot (not kept) wakes everyone: nobody waits for
+    /// its record, so it may come after the last planner's path and complete the epoch
+    /// (there are few of them). Waking more robots ahead (1, 2, 4, 8, ... places on)
     /// spreads the taking-in further but costs a wake-up each (a pass costs ~0.1 ms on cold
     /// caches); measured on the warehouse it made the chain slower (32 robots: 9.5 ms
     /// against 7.5 ms; 128: 150 ms against 80 ms), and so did 1, 2, 8 (and 32) places on.
@@ -1204,6 +1206,9 @@ impl Agent {
             return Vec::new();
         };
         let kept = |r: usize| self.gen.epoch > 0 && r < round.keep_before;
+        if round.stuck[self.me] && !kept(rank) {
+            return Vec::new();
+        }
         round
             .order
             .iter()
@@ -1238,8 +1243,8 @@ impl Agent {
     }
 
     /// Whether the robot has published its path of the epoch and waits for the rest of it,
-    /// nothing driven yet: what it still needs comes with the last path of the epoch, whose
-    /// publisher wakes everyone.
+    /// nothing driven yet: what it still needs comes with the last path or record of the
+    /// epoch, whose publisher wakes everyone ([`Agent::woken_on_publish`] is empty for it).
     pub fn waits_for_epoch(&self) -> bool {
         self.phase == Phase::Planned && self.nothing_driven_yet()
     }

@@ -251,8 +251,8 @@ fn drive(
                     bodies: &body_states,
                 });
             }
-            // A robot that waits for its turn and was woken by a world sample alone (the
-            // simulator's samples wake every robot at once) takes in nothing else: with a
+            // A robot that waits for its turn and was woken by a world sample alone (a sample
+            // with news wakes every robot at once) takes in nothing else: with a
             // hundred robots, all of them draining paths and statuses at that moment would
             // stall the robot whose turn it is. Its doorbell wakes it when there is
             // something to take in; a timeout pass picks up anything else.
@@ -482,8 +482,8 @@ fn drive(
             if actions.status_changed || heartbeat_due {
                 heartbeat += 1;
                 // Without a wake-up: nobody sleeps on statuses. The simulator reads them on
-                // every tick (and every 100 ms while the clock holds), the supervisor with its
-                // world samples, robots on their own passes; a wake-up of both per status cost
+                // every tick (and every 100 ms while the clock holds), the supervisor on its
+                // passes (world samples, and every 100 ms), robots on their own passes; a wake-up of both per status cost
                 // the planning chain as much as a search, and while the fleet drives a pass of
                 // each per status (thousands a second with 256 robots).
                 status_out.send_quietly(agent.status(heartbeat, now_s).to_wire(grid))?;

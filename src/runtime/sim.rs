@@ -617,9 +617,14 @@ fn simulate(
                         .is_none_or(|(h, b)| *h != header || *b != bodies);
                 if news {
                     world_out.send_slice(header, &bodies)?;
-                    let (h, b) = woken_with.get_or_insert_with(Default::default);
-                    *h = header;
-                    b.clone_from(&bodies);
+                    if running {
+                        // Every sample wakes; the first one once the clock holds will too.
+                        woken_with = None;
+                    } else {
+                        let (h, b) = woken_with.get_or_insert_with(Default::default);
+                        *h = header;
+                        b.clone_from(&bodies);
+                    }
                 } else {
                     world_out.send_slice_quietly(header, &bodies)?;
                 }
