@@ -1452,6 +1452,11 @@ mod tests {
         let published = agents[head].step(0.0, None).publish;
         assert!(published.is_some());
         assert!(!agents[head].awaits_paths());
+        assert!(agents[head].waits_for_epoch());
+        assert!(
+            !agents[order[1]].waits_for_epoch(),
+            "it has not planned yet"
+        );
         assert!(!agents[head].needs_statuses());
         // With every path in, the epoch is final and the robots drive: statuses matter.
         let first = published.unwrap().received(head, head as u32 + 1);
@@ -1461,6 +1466,7 @@ mod tests {
         exchange_until_final(&mut agents, 2 * n + 4);
         assert!(agents.iter().all(|a| a.final_stamp.is_some()));
         assert!(agents.iter().all(Agent::needs_statuses));
+        assert!(agents.iter().all(|a| !a.waits_for_epoch()));
     }
 
     #[test]
@@ -1473,7 +1479,8 @@ mod tests {
     #[test]
     fn a_crossed_stuck_robot_triggers_a_repair_round_that_matches_plan_in_order() {
         // Robot 2 (below) is walled in, so it finds no path; robot 1's shortest route runs
-        // through robot 2's start, so a repair round must route robot 1 around it.
+        // through robot 2's start, so a repair round must route robot 1 around it. Robot 3
+        // plans after both, in a corridor of its own.
         let text = r#"
 [map]
 rows = """
@@ -1482,6 +1489,8 @@ rows = """
 #.###.###
 #.....###
 #########
+#.......#
+#########
 """
 [[robots]]
 start = [1, 1]
@@ -1489,6 +1498,9 @@ goal = [5, 1]
 [[robots]]
 start = [3, 1]
 goal = [7, 1]
+[[robots]]
+start = [1, 5]
+goal = [7, 5]
 "#;
         let s = parse_scenario(text, "t.toml", std::path::Path::new(".")).unwrap();
         let settings = PlanSettings::default();
@@ -1499,7 +1511,52 @@ goal = [7, 1]
             "robot 1 detours"
         );
         assert_eq!(expected[1], None);
+        assert!(expected[2].is_some());
         assert_eq!(run_protocol(&s, settings), expected);
+
+        // Nobody waits for a stuck robot's record, so it may be the last of its epoch:
+        // publishing it wakes everyone (an empty list; the caller then wakes all). Without
+        // promotions, the crossed robot is stuck in the repair round at once.
+        let settings = PlanSettings {
+            promotions: 0,
+            ..settings
+        };
+        assert_eq!(run_protocol(&s, settings), reference(&s, settings));
+        let mut agents: Vec<Agent> = (1..=3)
+            .map(|id| Agent::new(&s, id, settings, id as u32).unwrap())
+            .collect();
+        join_all(&mut agents, &s);
+        let mut stuck_records = 0;
+        for _ in 0..16 {
+            let mut inbox = Vec::new();
+            for i in (0..agents.len()).rev() {
+                if let Some(p) = agents[i].step(0.0, None).publish {
+                    let a = &agents[i];
+                    let rank = a.gen.round.order.iter().position(|&r| r == i).unwrap();
+                    let kept = a.gen.epoch > 0 && rank < a.gen.round.keep_before;
+                    if a.gen.round.stuck[i] && !kept {
+                        stuck_records += 1;
+                        assert!(
+                            a.woken_on_publish().is_empty(),
+                            "stuck robot {i} rang a few"
+                        );
+                    }
+                    inbox.push(p.received(i, i as u32 + 1));
+                }
+            }
+            for p in inbox {
+                for a in agents.iter_mut() {
+                    a.on_path(p.clone());
+                }
+            }
+            if agents.iter().all(|a| a.final_stamp.is_some()) {
+                break;
+            }
+        }
+        assert!(
+            stuck_records > 0,
+            "no round had a stuck robot that was not kept"
+        );
     }
 
     /// Many repair rounds, in which most robots keep the path of the round before and each
