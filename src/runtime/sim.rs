@@ -58,6 +58,48 @@ pub const DEFAULT_FAILURE_TIMEOUT: Duration = Duration::from_secs(2);
 /// The default time the run waits for a lost robot to rejoin before it ends without it.
 pub const DEFAULT_REJOIN_WAIT: Duration = Duration::from_secs(3);
 
+/// Which world samples wake the robots. While the clock holds, a sample that says what the
+/// last one that woke them said goes out without waking anyone: each wake-up of a hundred
+/// robots at once is a hundred passes on two cores, and ten a second of them lay on the
+/// planning chain (at 128 robots, hops of 5-24 ms behind them where the median was 0.24 ms).
+/// A robot reads the world on every pass it makes (at least every 100 ms), so the sign of
+/// life still reaches it; what a robot must act on (the clock, a driver, a lost body, a
+/// generation, a rejoin, the run's end) wakes it.
+#[derive(Debug, Default)]
+struct WorldNews {
+    /// The newest sample that woke the robots while the clock held.
+    woken_with: Option<(WorldHeader, Vec<BodyPose>)>,
+}
+
+impl WorldNews {
+    /// Whether this sample wakes the robots (and, if it does, remember it).
+    fn wakes(
+        &mut self,
+        running: bool,
+        over: bool,
+        header: &WorldHeader,
+        bodies: &[BodyPose],
+    ) -> bool {
+        if running {
+            // Every sample wakes; so will the first one once the clock holds.
+            self.woken_with = None;
+            return true;
+        }
+        let news = over
+            || self
+                .woken_with
+                .as_ref()
+                .is_none_or(|(h, b)| h != header || b.as_slice() != bodies);
+        if news {
+            let (h, b) = self.woken_with.get_or_insert_with(Default::default);
+            *h = *header;
+            b.clear();
+            b.extend_from_slice(bodies);
+        }
+        news
+    }
+}
+
 /// What `fleet-sim` is told.
 #[derive(Debug, Clone)]
 pub struct SimOptions {
@@ -267,8 +309,7 @@ fn simulate(
     };
     let mut running = false;
     let mut last_publish: Option<Instant> = None;
-    // The newest sample that woke the robots.
-    let mut woken_with: Option<(WorldHeader, Vec<BodyPose>)> = None;
+    let mut world_news = WorldNews::default();
     let mut over_since: Option<Instant> = None;
     let mut bodies = vec![BodyPose::default(); n];
     // Per robot: the sim time of the newest wheel command it sent.
@@ -603,28 +644,8 @@ fn simulate(
                     rejoins: live.rejoins,
                     _reserved: 0,
                 };
-                // While the clock holds, a sample that says what the last one that woke the
-                // robots said is sent without waking anyone: each wake-up of a hundred robots
-                // at once is a hundred passes on two cores, and ten a second of them lay on
-                // the planning chain (a robot whose turn came waited behind them for up to
-                // 24 ms at 128 robots). A robot reads the world on every pass it makes (at
-                // least every 100 ms), so the sign of life still reaches it; what a robot
-                // must act on (the clock, a driver, a lost body, a generation) wakes it.
-                let news = running
-                    || over_since.is_some()
-                    || woken_with
-                        .as_ref()
-                        .is_none_or(|(h, b)| *h != header || *b != bodies);
-                if news {
+                if world_news.wakes(running, over_since.is_some(), &header, &bodies) {
                     world_out.send_slice(header, &bodies)?;
-                    if running {
-                        // Every sample wakes; the first one once the clock holds will too.
-                        woken_with = None;
-                    } else {
-                        let (h, b) = woken_with.get_or_insert_with(Default::default);
-                        *h = header;
-                        b.clone_from(&bodies);
-                    }
                 } else {
                     world_out.send_slice_quietly(header, &bodies)?;
                 }
@@ -693,4 +714,44 @@ fn simulate(
     }
     // The trace is written first, so a failed run still leaves its record.
     outcome.map(|_| result)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn while_the_clock_holds_only_a_sample_with_news_wakes_the_robots() {
+        let mut news = WorldNews::default();
+        let header = WorldHeader::default();
+        let mut bodies = vec![BodyPose::default(); 3];
+        assert!(
+            news.wakes(false, false, &header, &bodies),
+            "the first sample"
+        );
+        assert!(
+            !news.wakes(false, false, &header, &bodies),
+            "the same again"
+        );
+        bodies[1].owner = 7;
+        assert!(news.wakes(false, false, &header, &bodies), "a driver named");
+        assert!(!news.wakes(false, false, &header, &bodies));
+        bodies[2].flags |= BODY_LOST;
+        assert!(news.wakes(false, false, &header, &bodies), "a lost body");
+        let next_generation = WorldHeader {
+            generation: 1,
+            ..header
+        };
+        assert!(news.wakes(false, false, &next_generation, &bodies));
+        assert!(!news.wakes(false, false, &next_generation, &bodies));
+        assert!(
+            news.wakes(false, true, &next_generation, &bodies),
+            "the run is over"
+        );
+        // While the clock runs every sample wakes, and so does the first once it holds.
+        assert!(news.wakes(true, false, &next_generation, &bodies));
+        assert!(news.wakes(true, false, &next_generation, &bodies));
+        assert!(news.wakes(false, false, &next_generation, &bodies));
+        assert!(!news.wakes(false, false, &next_generation, &bodies));
+    }
 }
