@@ -34,8 +34,8 @@ const OWNER_CONFLICT_PATIENCE: Duration = Duration::from_secs(3);
 const UNHINDERED_NEWS_EVERY: Duration = Duration::from_millis(100);
 /// How often a robot that has published its path and waits for the rest of the epoch
 /// ([`Agent::waits_for_epoch`]) takes in paths when no path wake-up or doorbell asks for it:
-/// the epoch's last path wakes everyone. On every pass instead (its 100 ms timeouts, which
-/// the sample that opens planning sets off in every robot at once), the robots that had
+/// the epoch's last path wakes everyone. On every pass instead (world samples woke every
+/// robot at once ten times a second, and its 100 ms timeouts), the robots that had
 /// published took in the paths published since, all together, while the chain went on: at
 /// 128 robots, 15,800 paths were taken in before the last one was out, where the chain
 /// needs the 8,128 of the robots above each robot.
@@ -406,10 +406,12 @@ fn drive(
                 // The planning chain's passes, one line each (`RUST_LOG=fleet::chain=debug`;
                 // scripts/planning-chain.py reads them): when the pass began, on a clock all
                 // processes share, and where its time went.
+                let began_unix_us =
+                    unix_micros().saturating_sub(pass_started.elapsed().as_micros() as u64);
                 tracing::debug!(
                     target: "fleet::chain",
                     robot = me,
-                    began_unix_us = unix_micros().saturating_sub(pass_started.elapsed().as_micros() as u64),
+                    began_unix_us,
                     to_step_us = (stepped - pass_started).as_micros() as u64,
                     paths_taken,
                     take_in_us,
@@ -483,9 +485,10 @@ fn drive(
                 heartbeat += 1;
                 // Without a wake-up: nobody sleeps on statuses. The simulator reads them on
                 // every tick (and every 100 ms while the clock holds), the supervisor on its
-                // passes (world samples, and every 100 ms), robots on their own passes; a wake-up of both per status cost
-                // the planning chain as much as a search, and while the fleet drives a pass of
-                // each per status (thousands a second with 256 robots).
+                // passes (world samples, and every 100 ms), robots on their own passes; a
+                // wake-up of both per status cost the planning chain as much as a search, and
+                // while the fleet drives a pass of each per status (thousands a second with
+                // 256 robots).
                 status_out.send_quietly(agent.status(heartbeat, now_s).to_wire(grid))?;
                 last_status_wall = Some(Instant::now());
             }
