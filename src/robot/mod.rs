@@ -1330,10 +1330,21 @@ mod tests {
     /// Steps every agent (last first) and hands every path published to all of them, for at
     /// most `rounds` rounds or until every agent's epoch is final.
     fn exchange_until_final(agents: &mut [Agent], rounds: usize) {
+        exchange_watching(agents, rounds, |_, _| {});
+    }
+
+    /// [`exchange_until_final`], showing `published` each agent that has just published,
+    /// with its index.
+    fn exchange_watching(
+        agents: &mut [Agent],
+        rounds: usize,
+        mut published: impl FnMut(&Agent, usize),
+    ) {
         let mut inbox: Vec<ReceivedPath> = Vec::new();
         for _round in 0..rounds {
             for i in (0..agents.len()).rev() {
                 if let Some(p) = agents[i].step(0.0, None).publish {
+                    published(&agents[i], i);
                     inbox.push(p.received(i, i as u32 + 1));
                 }
             }
@@ -1527,32 +1538,17 @@ goal = [7, 5]
             .collect();
         join_all(&mut agents, &s);
         let mut stuck_records = 0;
-        for _ in 0..16 {
-            let mut inbox = Vec::new();
-            for i in (0..agents.len()).rev() {
-                if let Some(p) = agents[i].step(0.0, None).publish {
-                    let a = &agents[i];
-                    let rank = a.gen.round.order.iter().position(|&r| r == i).unwrap();
-                    let kept = a.gen.epoch > 0 && rank < a.gen.round.keep_before;
-                    if a.gen.round.stuck[i] && !kept {
-                        stuck_records += 1;
-                        assert!(
-                            a.woken_on_publish().is_empty(),
-                            "stuck robot {i} rang a few"
-                        );
-                    }
-                    inbox.push(p.received(i, i as u32 + 1));
-                }
+        exchange_watching(&mut agents, 16, |a, i| {
+            let rank = a.gen.round.order.iter().position(|&r| r == i).unwrap();
+            let kept = a.gen.epoch > 0 && rank < a.gen.round.keep_before;
+            if a.gen.round.stuck[i] && !kept {
+                stuck_records += 1;
+                assert!(
+                    a.woken_on_publish().is_empty(),
+                    "stuck robot {i} rang a few"
+                );
             }
-            for p in inbox {
-                for a in agents.iter_mut() {
-                    a.on_path(p.clone());
-                }
-            }
-            if agents.iter().all(|a| a.final_stamp.is_some()) {
-                break;
-            }
-        }
+        });
         assert!(
             stuck_records > 0,
             "no round had a stuck robot that was not kept"

@@ -402,7 +402,8 @@ fn drive(
                 agent.step(now_s, pose)
             };
             let step_us = stepped.elapsed().as_micros() as u64;
-            if paths_taken > 0 || actions.publish.is_some() {
+            let logs_chain = tracing::enabled!(target: "fleet::chain", tracing::Level::DEBUG);
+            if logs_chain && (paths_taken > 0 || actions.publish.is_some()) {
                 // The planning chain's passes, one line each (`RUST_LOG=fleet::chain=debug`;
                 // scripts/planning-chain.py reads them): when the pass began, on a clock all
                 // processes share, and where its time went.
