@@ -189,7 +189,11 @@ pub fn service_settings(topic: Topic, shape: RunShape) -> ServiceSettings {
             max_subscribers: EXTRA_NODES,
             ..many
         },
-        Topic::Status => many,
+        // A status supersedes the one before it from the same process (phase, step reached,
+        // heartbeat: readers keep only the newest), so each queue holds one: a reader that
+        // comes back after a while drains one sample per process, not a stale one first, and
+        // the publishers' pools need a sample less per reader.
+        Topic::Status => ServiceSettings { buffer: 1, ..many },
     }
 }
 
