@@ -37,8 +37,6 @@ pub mod execute;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use rustc_hash::FxHashMap;
-
 use crate::control::{Pose, WheelSpeeds};
 use crate::map::{Cell, CellIndex, Grid, Scenario, Task};
 use crate::plan::{
@@ -264,10 +262,11 @@ pub struct Agent {
     /// The cell this robot's plan of the current generation starts from.
     start_cell: CellIndex,
     status_changed: bool,
-    /// The plan being executed: every robot's cells (empty for robots outside it), and who
-    /// stands on which cell at which step of them.
+    /// The plan being executed: every robot's cells (empty for robots outside it). Who stands
+    /// on a cell at a step is found by looking through them: it is asked only while a robot
+    /// waits on a chain of robots moving in the same step, and an index of every (cell, step)
+    /// cost 0.27 MiB per robot process at 128 robots for the whole run.
     final_cells: Vec<Vec<CellIndex>>,
-    occupant: FxHashMap<(CellIndex, u32), usize>,
     /// The newest world sample's bodies.
     bodies: Vec<BodyState>,
     /// The newest world's rejoin count.
@@ -366,7 +365,6 @@ impl Agent {
             start_cell,
             status_changed: true,
             final_cells: Vec::new(),
-            occupant: FxHashMap::default(),
             bodies: Vec::new(),
             world_rejoins: 0,
             next_rejoin_s: f64::NEG_INFINITY,
@@ -607,7 +605,6 @@ impl Agent {
         self.published = None;
         self.my_rejoin = None;
         self.final_cells.clear();
-        self.occupant.clear();
         self.gen.number = world.generation;
         self.next_rejoin_s = f64::NEG_INFINITY;
         self.set_phase(Phase::Lost);
@@ -737,8 +734,10 @@ impl Agent {
                 }
             };
             let me = self.me;
-            let occupant = &self.occupant;
             let paths = &self.final_cells;
+            let occupant = |cell: CellIndex, t: u32| {
+                paths.iter().position(|p| p.get(t as usize) == Some(&cell))
+            };
             // Walks the chain of robots that each follow the next in step k. Only a chain that
             // comes back to this robot (the plan rotates robots around a cycle of cells) may
             // move together, once every member is going or ready; any other followed robot
@@ -753,9 +752,9 @@ impl Agent {
                     let Some(&into) = paths.get(r).and_then(|p| p.get(k as usize)) else {
                         return false;
                     };
-                    match occupant.get(&(into, k - 1)) {
-                        Some(&q) if q == me => return true,
-                        Some(&q) if paths[q].get(k as usize).is_some_and(|&c| c != into) => r = q,
+                    match occupant(into, k - 1) {
+                        Some(q) if q == me => return true,
+                        Some(q) if paths[q].get(k as usize).is_some_and(|&c| c != into) => r = q,
                         _ => return false,
                     }
                 }
@@ -786,7 +785,6 @@ impl Agent {
         self.execution = None;
         self.final_stamp = None;
         self.final_cells.clear();
-        self.occupant.clear();
         self.set_phase(Phase::WaitingForReservations);
     }
 
@@ -922,6 +920,10 @@ impl Agent {
                 previous.as_deref(),
                 &mut self.workspace,
             );
+            // The table served this stamp's search only (a later stamp starts a table of its
+            // own): a robot process should not carry 64 bytes per map cell (0.6 MiB on a
+            // 161 x 63 warehouse) through the whole run.
+            self.partial_table = None;
             self.last_planning = PlanningTime {
                 reserved_at_turn: reserved_now,
                 reserve_us,
@@ -1008,14 +1010,6 @@ impl Agent {
     ) {
         self.final_stamp = Some(stamp);
         self.final_cells = plan;
-        self.occupant.clear();
-        self.occupant
-            .reserve(self.final_cells.iter().map(Vec::len).sum());
-        for (r, cells) in self.final_cells.iter().enumerate() {
-            for (t, &c) in cells.iter().enumerate() {
-                self.occupant.insert((c, t as u32), r);
-            }
-        }
         let Some(mine) = mine else {
             self.execution = None;
             self.set_phase(Phase::NoPath);
@@ -1062,9 +1056,6 @@ impl Agent {
     /// A rejoining robot's path joins the plan being executed.
     fn add_to_plan(&mut self, robot: usize, cells: &[CellIndex]) {
         self.final_cells[robot] = cells.to_vec();
-        for (t, &c) in cells.iter().enumerate() {
-            self.occupant.insert((c, t as u32), robot);
-        }
         if let Some(mine) = self.execution.as_ref().map(|e| e.cells().to_vec()) {
             let deps = self.dependencies_of(&mine);
             if let Some(exec) = self.execution.as_mut() {
@@ -1377,6 +1368,10 @@ mod tests {
         exchange_until_final(&mut agents, 4 * n + 8);
         let finals: Vec<_> = agents.iter().map(|a| a.final_paths().unwrap()).collect();
         assert!(finals.windows(2).all(|w| w[0] == w[1]), "agents disagree");
+        assert!(
+            agents.iter().all(|a| a.partial_table.is_none()),
+            "a robot keeps no reservation table once it has planned"
+        );
         (0..n)
             .map(|r| {
                 let e = agents[r].final_stamp.unwrap();
@@ -1863,6 +1858,35 @@ goal = [7, 5]
         let stalled = |r: usize, t: f64| r == 0 && (2.0..8.0).contains(&t);
         let (collisions, _) = drive(&Scenario::default_scenario(), &stalled, 20);
         assert_eq!(collisions, 0);
+    }
+
+    #[test]
+    fn four_robots_rotating_round_a_block_in_one_step_go_together() {
+        // Every cell of a 2 x 2 block is taken and each robot's goal is the next cell round:
+        // the plan moves all four in step 1, each into the cell of the robot ahead. Waiting
+        // for the one ahead to leave first would hold all four for ever; the chain of robots
+        // ahead comes back to each, so they go together.
+        let mut text = String::from(
+            "name = \"ring\"\nstep_s = 1.0\ncell_m = 1.0\n[map]\nrows = \"\"\"\n@@@@\n@..@\n@..@\n@@@@\n\"\"\"\n",
+        );
+        let ring = [(1, 1), (2, 1), (2, 2), (1, 2)];
+        for (i, (x, y)) in ring.iter().enumerate() {
+            let (gx, gy) = ring[(i + 1) % 4];
+            text.push_str(&format!(
+                "[[robots]]\nstart = [{x}, {y}]\ngoal = [{gx}, {gy}]\n"
+            ));
+        }
+        let s = parse_scenario(&text, "ring.toml", std::path::Path::new(".")).unwrap();
+        let paths = reference(&s, PlanSettings::default());
+        assert!(
+            paths
+                .iter()
+                .all(|p| p.as_ref().is_some_and(|p| p.len() == 2)),
+            "not a one-step rotation: {paths:?}"
+        );
+        let (collisions, t) = drive(&s, &|_, _| false, 1);
+        assert_eq!(collisions, 0);
+        assert!(t < 20.0, "the ring took {t} s: it waited on itself");
     }
 
     #[test]
