@@ -34,7 +34,6 @@
 
 pub mod execute;
 
-use std::collections::BTreeMap;
 use std::time::Instant;
 
 use crate::control::{Pose, WheelSpeeds};
@@ -252,7 +251,7 @@ pub struct Agent {
     role: Role,
     gen: Generation,
     /// Every robot's received paths by stamp.
-    paths: Vec<BTreeMap<Stamp, ReceivedPath>>,
+    paths: Vec<StampedPaths>,
     /// Every robot's newest status.
     statuses: Vec<Option<ReceivedStatus>>,
     published: Option<Stamp>,
@@ -293,6 +292,31 @@ pub struct PlanningTime {
     pub reserved_at_turn: u32,
     pub reserve_us: u64,
     pub search_us: u64,
+}
+
+/// One robot's received paths, oldest stamp first: a handful, one per epoch it planned. A
+/// sorted `Vec`, not a `BTreeMap`, whose first node alone keeps room for eleven (0.1 MiB per
+/// robot process at 128 robots, for maps that mostly hold one path).
+#[derive(Debug, Clone, Default)]
+struct StampedPaths(Vec<ReceivedPath>);
+
+impl StampedPaths {
+    fn newest_stamp(&self) -> Option<Stamp> {
+        self.0.last().map(|p| p.stamp)
+    }
+
+    fn get(&self, stamp: &Stamp) -> Option<&ReceivedPath> {
+        let i = self.0.binary_search_by_key(stamp, |p| p.stamp).ok()?;
+        Some(&self.0[i])
+    }
+
+    /// Stores `path`, in place of one of the same stamp.
+    fn insert(&mut self, path: ReceivedPath) {
+        match self.0.binary_search_by_key(&path.stamp, |p| p.stamp) {
+            Ok(i) => self.0[i] = path,
+            Err(i) => self.0.insert(i, path),
+        }
+    }
 }
 
 /// A reservation table under construction for one stamp.
@@ -357,7 +381,7 @@ impl Agent {
             workspace: Workspace::new(),
             phase: Phase::Joining,
             role: Role::Joining,
-            paths: vec![BTreeMap::new(); n],
+            paths: vec![StampedPaths::default(); n],
             statuses: vec![None; n],
             published: None,
             execution: None,
@@ -445,7 +469,7 @@ impl Agent {
 
     /// The newest stamp received from `robot`, for validating what it sends next.
     pub fn newest_stamp_of(&self, robot: usize) -> Option<Stamp> {
-        self.paths[robot].keys().next_back().copied()
+        self.paths[robot].newest_stamp()
     }
 
     pub fn newest_status_stamp_of(&self, robot: usize) -> Option<Stamp> {
@@ -461,7 +485,7 @@ impl Agent {
             // It binds once the simulator has accepted it (see `on_world`).
             self.pending_rejoins.push(path.clone());
         }
-        self.paths[path.robot].insert(path.stamp, path);
+        self.paths[path.robot].insert(path);
     }
 
     /// Takes in a validated status.
@@ -920,10 +944,6 @@ impl Agent {
                 previous.as_deref(),
                 &mut self.workspace,
             );
-            // The table served this stamp's search only (a later stamp starts a table of its
-            // own): a robot process should not carry 64 bytes per map cell (0.6 MiB on a
-            // 161 x 63 warehouse) through the whole run.
-            self.partial_table = None;
             self.last_planning = PlanningTime {
                 reserved_at_turn: reserved_now,
                 reserve_us,
@@ -1010,6 +1030,11 @@ impl Agent {
     ) {
         self.final_stamp = Some(stamp);
         self.final_cells = plan;
+        // The planning table served its stamp's search only (a later stamp starts a table of
+        // its own): a robot should not carry 64 bytes per map cell (0.6 MiB on a 161 x 63
+        // warehouse) through the run. Freed here rather than right after the search, where
+        // returning its pages would have delayed the path that the next planner waits for.
+        self.partial_table = None;
         let Some(mine) = mine else {
             self.execution = None;
             self.set_phase(Phase::NoPath);
