@@ -4,7 +4,8 @@
 //! `status` step reached. A robot that is late therefore costs time, never a collision.
 
 use crate::control::{
-    cell_centre_m, ControlError, PlanFollower, Pose, TrackerSettings, WaypointTracker, WheelSpeeds,
+    cell_centre_m, wrap_angle_rad, ControlError, PlanFollower, Pose, TrackerSettings,
+    WaypointTracker, WheelSpeeds,
 };
 use rustc_hash::FxHashMap;
 
@@ -102,6 +103,10 @@ pub struct Execution {
 
 /// A body this close to a cell's centre (in cells) is on that cell.
 pub const REACH_FRACTION: f64 = 0.15;
+
+/// A robot held before a move faces it within this angle (rad, about 6°; the tracker turns
+/// it to within 0.03): its forward speed then starts at nearly full, as every robot's does.
+const READY_FACING_RAD: f64 = 0.1;
 
 /// What one control tick decided.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -238,7 +243,15 @@ impl Execution {
         }
         let target = self.follower.target(now_s, may_enter);
         let moving_on = self.cells[self.follower.step()] != self.cells[self.reached as usize];
-        self.ready = moving_on || (self.follower.is_waiting() && only_followed);
+        // Held before a move that it makes together with the robots round a cycle, a robot is
+        // ready only once it faces that move (the follower turns it while it waits): they
+        // then all set off at once at the same speed and keep their distance, where one that
+        // went while the robot ahead still turned in place drove up to it (four robots
+        // rotating round a 2 x 2 block came within 0.3 mm).
+        let faces_move = target
+            .facing_rad
+            .is_none_or(|f| wrap_angle_rad(f - pose.heading_rad).abs() <= READY_FACING_RAD);
+        self.ready = moving_on || (self.follower.is_waiting() && only_followed && faces_move);
         let dt_s = match self.last_command_s {
             Some(t) if now_s > t => now_s - t,
             _ => 0.0,

@@ -1628,12 +1628,12 @@ goal = [7, 5]
     /// stop by the watchdog), as a slow or stalled process would. A robot that
     /// [`Agent::is_unhindered`] takes in the others' newest statuses only every
     /// `news_every` ticks (as the runtime does), any other on every tick. Returns
-    /// (collisions, time).
+    /// (collisions, time, the least clearance between two bodies).
     fn drive(
         scenario: &Scenario,
         paused: &dyn Fn(usize, f64) -> bool,
         news_every: usize,
-    ) -> (usize, f64) {
+    ) -> (usize, f64, f64) {
         use crate::sim::{SimSettings, World};
         let n = scenario.robots.len();
         let settings = PlanSettings::default();
@@ -1707,7 +1707,7 @@ goal = [7, 5]
         for e in world.collision_events().iter().take(6) {
             eprintln!("{e:?}");
         }
-        (world.collisions(), world.time_s())
+        (world.collisions(), world.time_s(), world.min_clearance_m())
     }
 
     /// A whole run in one process, with the simulator's side of a loss played by the test:
@@ -1855,7 +1855,7 @@ goal = [7, 5]
 
     #[test]
     fn maze1_robots_drive_to_their_goals_without_contact() {
-        let (collisions, t) = drive(&Scenario::default_scenario(), &|_, _| false, 1);
+        let (collisions, t, _) = drive(&Scenario::default_scenario(), &|_, _| false, 1);
         assert_eq!(collisions, 0);
         assert!(t < 40.0, "took {t} s");
     }
@@ -1863,7 +1863,7 @@ goal = [7, 5]
     #[test]
     fn warehouse_64_robots_drive_to_their_goals_without_contact() {
         let s = warehouse_64();
-        let (collisions, _) = drive(&s, &|_, _| false, 1);
+        let (collisions, _, _) = drive(&s, &|_, _| false, 1);
         assert_eq!(collisions, 0);
     }
 
@@ -1873,15 +1873,15 @@ goal = [7, 5]
         // only ever holds a robot back, so each still waits wherever its plan follows another
         // robot, and gets there.
         let s = warehouse_64();
-        let (collisions, t_rare) = drive(&s, &|_, _| false, 20);
+        let (collisions, t_rare, _) = drive(&s, &|_, _| false, 20);
         assert_eq!(collisions, 0);
         // A robot whose next move waits reads on every tick, so the fleet is not later than
         // with everyone reading every tick (a robot that waited on old news would be: 77 s
         // against 40.5 s when every robot read once a second regardless).
-        let (_, t_every) = drive(&s, &|_, _| false, 1);
+        let (_, t_every, _) = drive(&s, &|_, _| false, 1);
         assert!(t_rare <= t_every + 1.0, "{t_rare} s against {t_every} s");
         let stalled = |r: usize, t: f64| r == 0 && (2.0..8.0).contains(&t);
-        let (collisions, _) = drive(&Scenario::default_scenario(), &stalled, 20);
+        let (collisions, _, _) = drive(&Scenario::default_scenario(), &stalled, 20);
         assert_eq!(collisions, 0);
     }
 
@@ -1909,9 +1909,18 @@ goal = [7, 5]
                 .all(|p| p.as_ref().is_some_and(|p| p.len() == 2)),
             "not a one-step rotation: {paths:?}"
         );
-        let (collisions, t) = drive(&s, &|_, _| false, 1);
+        let (collisions, t, clearance_m) = drive(&s, &|_, _| false, 1);
         assert_eq!(collisions, 0);
         assert!(t < 20.0, "the ring took {t} s: it waited on itself");
+        // Round a block, neighbours close in however they move: at equal speeds two 0.3 m
+        // bodies a cell apart, one going east and the one ahead going south, pass within
+        // 1/sqrt(2) - 0.6 = 0.107 m of each other halfway, and 0.036 m if one leads by one
+        // control tick's worth of its carrot (0.1 m). A robot that went while the one ahead
+        // still turned to face its move came within 0.3 mm.
+        assert!(
+            clearance_m > 0.02,
+            "the ring's bodies came within {clearance_m} m"
+        );
     }
 
     #[test]
@@ -1919,9 +1928,9 @@ goal = [7, 5]
         // Robot 1 (highest priority, crossing the middle) freezes for 6 s early on: everyone
         // whose plan follows it through a cell must wait for it.
         let stalled = |r: usize, t: f64| r == 0 && (2.0..8.0).contains(&t);
-        let (collisions, t_stalled) = drive(&Scenario::default_scenario(), &stalled, 1);
+        let (collisions, t_stalled, _) = drive(&Scenario::default_scenario(), &stalled, 1);
         assert_eq!(collisions, 0);
-        let (_, t_free) = drive(&Scenario::default_scenario(), &|_, _| false, 1);
+        let (_, t_free, _) = drive(&Scenario::default_scenario(), &|_, _| false, 1);
         assert!(t_stalled > t_free);
     }
 }
