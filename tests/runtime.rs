@@ -177,6 +177,42 @@ fn warehouse_64_robots_arrive_without_collision() {
 }
 
 #[test]
+fn ring_robots_rotate_together_and_keep_apart() {
+    // Four robots rotating round a 2 x 2 block in one step: each enters the cell of the one
+    // ahead as it leaves. They arrive, touch nobody, and keep more than a tick's lag of
+    // clearance (0.107 m at best; 0.3 mm when one went while the one ahead still turned).
+    let (code, s, run) = run_config("ring", "configs/ring.toml", &[]);
+    assert_eq!(code, 0, "{s}");
+    assert_eq!(s["reached"], 4);
+    assert_eq!(s["collisions"], 0);
+    let clearance = s["min_clearance_m"].as_f64().unwrap();
+    assert!(clearance > 0.02, "{clearance} m; log:\n{}", run.log());
+    assert!(!run.log().contains("touch if the plan rotates"));
+}
+
+#[test]
+fn bodies_too_wide_for_a_rotation_are_warned_of() {
+    // 0.4 m bodies on 1 m cells: two robots of a rotation overlap halfway (1/sqrt(2) - 0.8 <
+    // 0), which vertex-edge separation allows. `fleet up` says so before it starts.
+    let mut run = common::Run::new("wide-ring");
+    let text = std::fs::read_to_string(repo("configs/ring.toml"))
+        .unwrap()
+        .replace("cell_m = 1.0\n", "cell_m = 1.0\n\n[body]\nradius_m = 0.4\n");
+    let config = run.file("wide-ring.toml");
+    std::fs::write(&config, text).unwrap();
+    run.start(&[config.to_str().unwrap(), "--speed", "25"], &[]);
+    run.wait();
+    let log = run.log();
+    assert!(
+        log.lines().any(|l| l.starts_with(
+            "fleet up: warning: bodies of radius 0.40 m on 1.00 m cells touch if the plan rotates"
+        )),
+        "{log}"
+    );
+    assert_eq!(run.shm_files(), 0);
+}
+
+#[test]
 fn bad_input_is_one_line_and_exit_2() {
     let mut run = Run::new("bad");
     let missing = run.file("missing.toml");

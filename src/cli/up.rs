@@ -106,6 +106,15 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
         )));
     }
     let scenario = crate::runtime::load_scenario(args.config.as_deref())?;
+    let rotation_m = scenario.rotation_clearance_m();
+    if args.planning.separation == SeparationArg::VertexEdge && rotation_m <= 0.0 {
+        eprintln!(
+            "fleet up: warning: bodies of radius {:.2} m on {:.2} m cells touch if the plan \
+             rotates robots round a 2 x 2 block (clearance {rotation_m:.3} m there); \
+             --separation seed keeps robots two cells apart",
+            scenario.body.radius_m, scenario.cell_m
+        );
+    }
     let render_trace = args
         .render
         .as_ref()

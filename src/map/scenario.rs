@@ -163,6 +163,14 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// The least clearance between two bodies of robots that a plan rotates round a 2 x 2
+    /// block in one step, moving at the same speed: each passes the one ahead (a cell away,
+    /// going at right angles) within `cell_m / sqrt(2) - 2 radius_m` halfway. At or below 0
+    /// they touch; `vertex-edge` separation allows rotations, `seed` does not.
+    pub fn rotation_clearance_m(&self) -> f64 {
+        self.cell_m / std::f64::consts::SQRT_2 - 2.0 * self.body.radius_m
+    }
+
     /// The robots' tasks in file order.
     pub fn tasks(&self) -> Vec<Task> {
         self.robots
@@ -597,6 +605,17 @@ fn parse_rows(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_rotation_leaves_cell_over_root_two_less_two_radii() {
+        let mut s = Scenario::default_scenario();
+        assert_eq!((s.cell_m, s.body.radius_m), (1.0, 0.3));
+        assert!((s.rotation_clearance_m() - 0.10711).abs() < 1e-4);
+        s.body.radius_m = 0.4;
+        assert!(s.rotation_clearance_m() < 0.0);
+        s.cell_m = 2.0;
+        assert!(s.rotation_clearance_m() > 0.0);
+    }
 
     const CORRIDOR: &str = r#"
 name = "corridor"
