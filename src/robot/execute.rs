@@ -225,8 +225,19 @@ impl Execution {
         if pose.distance_m(self.centre_m(self.cells[step])) <= REACH_FRACTION * self.cell_m {
             self.reached = self.reached.max(step as u32);
         }
+        // A move made together with the robots round a cycle waits until this robot faces it
+        // (the follower turns a held robot towards its next move), and so does its being
+        // ready for the others: they then all set off at once at the same speed and keep
+        // their distance, where one that went while the robot ahead still turned in place
+        // drove up to it (four robots rotating round a 2 x 2 block came within 0.3 mm).
+        let faces_move = self
+            .follower
+            .target_now(now_s)
+            .facing_rad
+            .is_none_or(|f| wrap_angle_rad(f - pose.heading_rad).abs() <= READY_FACING_RAD);
         let (mut may_enter, mut only_followed) = (!self.halted, !self.halted);
         if let Some(k) = self.follower.next_step().filter(|_| !self.halted) {
+            let mut together = false;
             for d in &self.deps[k] {
                 let other = progress_of(d.robot);
                 if other.reached >= d.step {
@@ -235,22 +246,16 @@ impl Execution {
                 if d.simultaneous {
                     only_followed &= other.reached + 1 == d.step;
                     may_enter &= followed_goes(d.robot, d.step);
+                    together = true;
                 } else {
                     only_followed = false;
                     may_enter = false;
                 }
             }
+            may_enter &= !together || faces_move;
         }
         let target = self.follower.target(now_s, may_enter);
         let moving_on = self.cells[self.follower.step()] != self.cells[self.reached as usize];
-        // Held before a move that it makes together with the robots round a cycle, a robot is
-        // ready only once it faces that move (the follower turns it while it waits): they
-        // then all set off at once at the same speed and keep their distance, where one that
-        // went while the robot ahead still turned in place drove up to it (four robots
-        // rotating round a 2 x 2 block came within 0.3 mm).
-        let faces_move = target
-            .facing_rad
-            .is_none_or(|f| wrap_angle_rad(f - pose.heading_rad).abs() <= READY_FACING_RAD);
         self.ready = moving_on || (self.follower.is_waiting() && only_followed && faces_move);
         let dt_s = match self.last_command_s {
             Some(t) if now_s > t => now_s - t,
@@ -291,6 +296,37 @@ mod tests {
             }]
         );
         assert!(deps[3].is_empty());
+    }
+
+    #[test]
+    fn a_robot_goes_together_with_a_cycle_only_once_it_faces_its_move() {
+        // Robot 0 moves 1 -> 2 as robot 1 leaves 2 in the same step, and the chain of robots
+        // ahead comes back to it (`followed_goes`): it may go, but not while it still faces
+        // away from its move, or it would drive up to robots that set off facing theirs.
+        let grid = crate::map::test_grid(&["...."]);
+        let s = crate::map::Scenario::default_scenario();
+        let mine = vec![1, 2];
+        let deps = dependencies(&mine, &[None, Some(&[2, 3])]);
+        assert!(deps[1][0].simultaneous);
+        let mut exec =
+            Execution::new(mine, deps, 0.0, &grid, 1.0, 1.0, &s.body, &s.controller).unwrap();
+        let ahead_ready = |_: usize| Progress {
+            reached: 0,
+            ready: true,
+        };
+        let west = Pose::new(1.5, 0.5, std::f64::consts::PI);
+        let command = exec.control(0.0, west, &ahead_ready, &|_, _| true);
+        assert!(command.waiting, "it set off facing away from its move");
+        assert_eq!(exec.current_step(), 0);
+        assert!(
+            !exec.is_ready(),
+            "it told the others it was ready facing away"
+        );
+        let east = Pose::new(1.5, 0.5, 0.02);
+        let command = exec.control(0.05, east, &ahead_ready, &|_, _| true);
+        assert!(!command.waiting);
+        assert_eq!(exec.current_step(), 1);
+        assert!(exec.is_ready());
     }
 
     #[test]
