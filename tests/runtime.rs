@@ -38,6 +38,13 @@ fn run_config(test: &str, config: &str, extra: &[&str]) -> (i32, serde_json::Val
     (code, summary, run)
 }
 
+/// The log lines of a run that tell of contact, for a failing test to show.
+fn contacts(run: &Run) -> String {
+    let log = run.log();
+    let lines: Vec<&str> = log.lines().filter(|l| l.contains("collision")).collect();
+    lines.join("\n")
+}
+
 /// The final epoch's path of every robot, as the simulator received them.
 fn published_paths(run: &Run, robots: usize) -> Vec<Vec<[u32; 2]>> {
     let trace = fleet::sim::read_trace(&run.file("run.trace")).unwrap();
@@ -152,9 +159,9 @@ fn blocked_reports_the_unreachable_robot_and_exits_3() {
 #[test]
 fn random_32_robots_arrive_with_fleet_plans_paths() {
     let (code, s, run) = run_config("random32", "configs/random-32-32-10-32.toml", &[]);
+    assert_eq!(s["collisions"], 0, "{}", contacts(&run));
     assert_eq!(code, 0, "{s}");
     assert_eq!(s["reached"], 32);
-    assert_eq!(s["collisions"], 0);
     let map = repo("../shared/benchmarks/maps/random-32-32-10.map");
     let scen = repo("../shared/benchmarks/scen/random-32-32-10-random-1.scen");
     let planned = planned_paths(&[
@@ -170,10 +177,10 @@ fn random_32_robots_arrive_with_fleet_plans_paths() {
 
 #[test]
 fn warehouse_64_robots_arrive_without_collision() {
-    let (code, s, _run) = run_config("warehouse64", "configs/warehouse-64.toml", &[]);
+    let (code, s, run) = run_config("warehouse64", "configs/warehouse-64.toml", &[]);
+    assert_eq!(s["collisions"], 0, "{}", contacts(&run));
     assert_eq!(code, 0, "{s}");
     assert_eq!(s["reached"], 64);
-    assert_eq!(s["collisions"], 0);
 }
 
 #[test]
