@@ -4,7 +4,7 @@
 //! `status` step reached. A robot that is late therefore costs time, never a collision.
 
 use crate::control::{
-    cell_centre_m, wrap_angle_rad, ControlError, PlanFollower, Pose, TrackerSettings,
+    cell_centre_m, wrap_angle_rad, ControlError, PlanFollower, Pose, Target, TrackerSettings,
     WaypointTracker, WheelSpeeds,
 };
 use rustc_hash::FxHashMap;
@@ -230,11 +230,10 @@ impl Execution {
         // ready for the others: they then all set off at once at the same speed and keep
         // their distance, where one that went while the robot ahead still turned in place
         // drove up to it (four robots rotating round a 2 x 2 block came within 0.3 mm).
-        let faces_move = self
-            .follower
-            .target_now(now_s)
-            .facing_rad
-            .is_none_or(|f| wrap_angle_rad(f - pose.heading_rad).abs() <= READY_FACING_RAD);
+        let faces = |t: Target| {
+            t.facing_rad
+                .is_none_or(|f| wrap_angle_rad(f - pose.heading_rad).abs() <= READY_FACING_RAD)
+        };
         let (mut may_enter, mut only_followed) = (!self.halted, !self.halted);
         if let Some(k) = self.follower.next_step().filter(|_| !self.halted) {
             let mut together = false;
@@ -252,11 +251,14 @@ impl Execution {
                     may_enter = false;
                 }
             }
-            may_enter &= !together || faces_move;
+            if together {
+                may_enter &= faces(self.follower.target_now(now_s));
+            }
         }
         let target = self.follower.target(now_s, may_enter);
         let moving_on = self.cells[self.follower.step()] != self.cells[self.reached as usize];
-        self.ready = moving_on || (self.follower.is_waiting() && only_followed && faces_move);
+        // Held, the target is the resting one, which faces the next move.
+        self.ready = moving_on || (self.follower.is_waiting() && only_followed && faces(target));
         let dt_s = match self.last_command_s {
             Some(t) if now_s > t => now_s - t,
             _ => 0.0,
