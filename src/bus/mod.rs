@@ -23,6 +23,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::port::{LoanError, SendError};
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe};
 use iceoryx2::waitset::WaitSetRunResult;
@@ -346,13 +347,16 @@ impl<S: iceoryx2::service::Service> Bus<S> {
     }
 
     /// Statuses go out without wake-ups (see [`Bus::status_reader`]), so the outlet has no
-    /// notifier: `send` and `send_quietly` are the same.
+    /// notifier: `send` and `send_quietly` are the same. Its pool holds
+    /// [`STATUS_POOL_SAMPLES`] samples, not the worst case; send with
+    /// [`Outlet::offer_quietly`], which tells when the pool had none free.
     pub fn status_outlet(&self) -> Result<Outlet<S, StatusMessage, ()>, BusError> {
         Ok(Outlet {
             topic: Topic::Status,
             publisher: self
                 .status
                 .publisher_builder()
+                .override_sample_preallocation(|_| STATUS_POOL_SAMPLES)
                 .create()
                 .map_err(|e| port_error(Topic::Status, "publisher", e))?,
             notifier: None,
@@ -553,6 +557,17 @@ where
             .map(|_| ())
             .map_err(|e| self.send_error(e))
     }
+
+    /// Like [`Outlet::send_quietly`], for a message that the sender's next one supersedes:
+    /// `Ok(false)` when the publisher's pool has no sample free (every one still in
+    /// readers' hands), and the caller sends again later.
+    pub fn offer_quietly(&self, value: T) -> Result<bool, BusError> {
+        match self.publisher.send_copy(value) {
+            Ok(_) => Ok(true),
+            Err(SendError::LoanError(LoanError::OutOfMemory)) => Ok(false),
+            Err(e) => Err(self.send_error(e)),
+        }
+    }
 }
 
 impl<S, E, H> Outlet<S, [E], H>
@@ -583,6 +598,16 @@ where
         Ok(())
     }
 }
+
+/// Samples in the pool of a status publisher. iceoryx2 preallocates for the worst case, a
+/// sample in every reader's queue and as many in its hands as it may borrow (3 × (N + 8) + 3:
+/// 795 samples, 19 pages, with 256 robots), and every reader then maps each of those pages
+/// that the publisher has touched. A status supersedes the one before it, so every reader's
+/// queue (one deep) and the history hold the newest one; others live only while a reader
+/// copies one out, or until the publisher takes back what a departed reader held. With 16
+/// the pool, its header and its free list fit in one page, and a reader maps one page of
+/// each robot's statuses instead of two or three.
+pub const STATUS_POOL_SAMPLES: usize = 16;
 
 /// Rings one robot's doorbell.
 pub struct Bell<S: iceoryx2::service::Service> {
@@ -985,6 +1010,68 @@ mod tests {
         assert_eq!(got, vec![status]);
         let _inlet = b.path_inlet().unwrap();
         assert_eq!(listeners(Topic::Paths), 1, "an inlet does");
+    }
+
+    #[test]
+    fn the_small_status_pool_serves_a_reader_that_never_reads_and_says_when_it_is_empty() {
+        let cfg = config(&format!("unit-pool-{}", std::process::id()));
+        // Room for the readers that empty the pool below.
+        let shape = RunShape {
+            robots: STATUS_POOL_SAMPLES,
+            ..SHAPE
+        };
+        let a = Bus::<Local>::join(&cfg, "robot-1", shape, 4).unwrap();
+        let b = Bus::<Local>::join(&cfg, "robot-2", shape, 4).unwrap();
+        let outlet = a.status_outlet().unwrap();
+        let _idle_reader = b.status_reader().unwrap();
+        let reader = b.status_reader().unwrap();
+        outlet.update_connections().unwrap();
+        let status = |heartbeat| StatusMessage {
+            robot: 1,
+            heartbeat,
+            ..StatusMessage::default()
+        };
+        // A queue one deep gives back the status it held when the next one comes, so a
+        // reader that never reads pins nothing.
+        for heartbeat in 0..(10 * STATUS_POOL_SAMPLES as u64) {
+            assert!(
+                outlet.offer_quietly(status(heartbeat)).unwrap(),
+                "{heartbeat}"
+            );
+        }
+        let mut got = Vec::new();
+        reader.drain(|s| got.push(s.heartbeat)).unwrap();
+        assert_eq!(
+            got,
+            vec![10 * STATUS_POOL_SAMPLES as u64 - 1],
+            "the newest only"
+        );
+
+        // Readers that hold on to samples they received can empty the pool; the outlet then
+        // says so instead of failing, and sends again once they let go.
+        // A reader may borrow one sample at a time (`configure`).
+        let holders: Vec<_> = (0..STATUS_POOL_SAMPLES)
+            .map(|_| b.status.subscriber_builder().create().unwrap())
+            .collect();
+        outlet.update_connections().unwrap();
+        let mut held = Vec::new();
+        let mut refused_at = None;
+        for round in 0..(4 * STATUS_POOL_SAMPLES) {
+            if !outlet.offer_quietly(status(round as u64)).unwrap() {
+                refused_at = Some(round);
+                break;
+            }
+            if let Ok(Some(sample)) = holders[round % holders.len()].receive() {
+                held.push(sample);
+            }
+        }
+        assert!(
+            refused_at.is_some_and(|r| r >= STATUS_POOL_SAMPLES - 1),
+            "refused at {refused_at:?}, holding {}",
+            held.len()
+        );
+        held.clear();
+        assert!(outlet.offer_quietly(status(999)).unwrap());
     }
 
     #[test]

@@ -172,6 +172,9 @@ fn drive(
     let mut last_control_s: Option<f64> = None;
     let mut heartbeat = 0u64;
     let mut last_status_wall: Option<Instant> = None;
+    // A status that found the publisher's pool empty: sent on the next pass (the status then
+    // says what is true by then, which supersedes it).
+    let mut status_unsent = false;
     let mut last_connect: Option<Instant> = None;
     let mut last_news: Option<Instant> = None;
     let mut conflict_since: Option<Instant> = None;
@@ -388,10 +391,13 @@ fn drive(
             }
             if held_off || !gate_open {
                 let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= heartbeat_every);
-                if heartbeat_due {
+                if heartbeat_due || status_unsent {
                     heartbeat += 1;
-                    status_out.send_quietly(agent.status(heartbeat, now_s).to_wire(grid))?;
-                    last_status_wall = Some(Instant::now());
+                    status_unsent =
+                        !status_out.offer_quietly(agent.status(heartbeat, now_s).to_wire(grid))?;
+                    if !status_unsent {
+                        last_status_wall = Some(Instant::now());
+                    }
                 }
                 return Ok(Flow::Continue);
             }
@@ -482,7 +488,7 @@ fn drive(
                 })?;
             }
             let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= heartbeat_every);
-            if actions.status_changed || heartbeat_due {
+            if actions.status_changed || heartbeat_due || status_unsent {
                 heartbeat += 1;
                 // Without a wake-up: nobody sleeps on statuses. The simulator reads them on
                 // every tick (and every 100 ms while the clock holds), the supervisor on its
@@ -490,8 +496,13 @@ fn drive(
                 // wake-up of both per status cost the planning chain as much as a search, and
                 // while the fleet drives a pass of each per status (thousands a second with
                 // 256 robots).
-                status_out.send_quietly(agent.status(heartbeat, now_s).to_wire(grid))?;
-                last_status_wall = Some(Instant::now());
+                status_unsent =
+                    !status_out.offer_quietly(agent.status(heartbeat, now_s).to_wire(grid))?;
+                if status_unsent {
+                    tracing::debug!(robot = me, "status pool full; the status goes next pass");
+                } else {
+                    last_status_wall = Some(Instant::now());
+                }
             }
             if run_over {
                 return Ok(Flow::Stop);
