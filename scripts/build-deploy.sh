@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Builds the binaries a deployment ships: the `deploy` profile (release with link-time
-# optimisation and one codegen unit, Cargo.toml) and, on glibc Linux, linked statically.
+# optimisation and one codegen unit, Cargo.toml; fleet-robot from `deploy-robot`, the same
+# with panics that abort) and, on glibc Linux, linked statically.
 # A dynamically linked robot process maps libc, libm, libgcc_s and the loader whole (2 MiB of
 # resident pages in every process at 128 robots); linked statically it carries only the parts
 # it calls. Static linking needs an explicit --target: without one, cargo would link build
@@ -19,4 +20,11 @@ case "$host" in
 esac
 cd "$here"
 cargo build --profile deploy --bins --target "$host" >&2
-echo "${CARGO_TARGET_DIR:-$here/target}/$host/deploy"
+# fleet-robot without unwinding (the deploy-robot profile, Cargo.toml), in place of the
+# deploy profile's: `fleet up` starts the fleet-robot beside it. The copy replaces the file
+# rather than writing into it, which cargo hard-links to its own artefact.
+cargo build --profile deploy-robot --bin fleet-robot --target "$host" >&2
+out="${CARGO_TARGET_DIR:-$here/target}/$host"
+rm -f "$out/deploy/fleet-robot"
+cp "$out/deploy-robot/fleet-robot" "$out/deploy/fleet-robot"
+echo "$out/deploy"
