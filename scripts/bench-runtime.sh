@@ -14,7 +14,7 @@ set -euo pipefail
 
 here="$(cd "$(dirname "$0")/.." && pwd)"
 host="$(rustc -vV | sed -n 's/^host: //p')"
-bin="${FLEET_BIN:-${CARGO_TARGET_DIR:-$here/target}/$host/deploy}"
+bin="${FLEET_BIN:-${CARGO_TARGET_DIR:-$here/target}/$host/ship}"
 for b in fleet fleet-robot fleet-sim; do
     if [ ! -x "$bin/$b" ]; then
         echo "bench-runtime: no $bin/$b; build it with: scripts/build-deploy.sh" >&2

@@ -8,6 +8,7 @@
 # scripts and proc-macros statically too, and proc-macros cannot be.
 #
 #   scripts/build-deploy.sh        prints the directory of the binaries on its last line
+#                                  (target/<host>/ship)
 #
 # scripts/bench-runtime.sh measures this build.
 set -euo pipefail
@@ -19,12 +20,18 @@ case "$host" in
     *) echo "build-deploy: $host is not glibc Linux; building it linked dynamically" >&2 ;;
 esac
 cd "$here"
-cargo build --profile deploy --bins --target "$host" >&2
-# fleet-robot without unwinding (the deploy-robot profile, Cargo.toml), in place of the
-# deploy profile's: `fleet up` starts the fleet-robot beside it. The copy replaces the file
-# rather than writing into it, which cargo hard-links to its own artefact.
+cargo build --profile deploy --bin fleet --bin fleet-sim --target "$host" >&2
+# fleet-robot without unwinding (the deploy-robot profile, Cargo.toml).
 cargo build --profile deploy-robot --bin fleet-robot --target "$host" >&2
+# The shipped set in a folder of its own, since `fleet up` starts the fleet-robot beside it:
+# cargo writes its profiles' folders again on every build, this one never. Each file is
+# copied under a temporary name and renamed, so a run that starts meanwhile gets a whole one.
 out="${CARGO_TARGET_DIR:-$here/target}/$host"
-rm -f "$out/deploy/fleet-robot"
-cp "$out/deploy-robot/fleet-robot" "$out/deploy/fleet-robot"
-echo "$out/deploy"
+ship="$out/ship"
+mkdir -p "$ship"
+for b in deploy/fleet deploy/fleet-sim deploy-robot/fleet-robot; do
+    name="$(basename "$b")"
+    cp "$out/$b" "$ship/.$name.new"
+    mv -f "$ship/.$name.new" "$ship/$name"
+done
+echo "$ship"

@@ -600,9 +600,9 @@ where
 }
 
 /// Samples in the pool of a status publisher. iceoryx2 preallocates for the worst case, a
-/// sample in every reader's queue and as many in its hands as it may borrow (3 × (N + 8) + 3:
-/// 795 samples, 19 pages, with 256 robots), and every reader then maps each of those pages
-/// that the publisher has touched. A status supersedes the one before it, so every reader's
+/// sample in every reader's queue and one in its hands (2 × (N + 8) + 3: 531 samples, 13
+/// pages, with 256 robots), and every reader then maps each of those pages that the
+/// publisher has touched. A status supersedes the one before it, so every reader's
 /// queue (one deep) and the history hold the newest one; others live only while a reader
 /// copies one out, or until the publisher takes back what a departed reader held. With 16
 /// the pool, its header and its free list fit in one page, and a reader maps one page of
@@ -712,7 +712,11 @@ where
             .receive()
             .map_err(|e| self.receive_error(e))?
         {
-            f(*sample.payload());
+            // Copied out and handed back before `f` runs, so that a publisher's pool
+            // (`STATUS_POOL_SAMPLES`) has it back at once.
+            let value = *sample.payload();
+            drop(sample);
+            f(value);
             count += 1;
         }
         Ok(count)

@@ -97,6 +97,41 @@ pub fn run(options: &RobotOptions) -> Result<u8, RuntimeError> {
     })
 }
 
+/// Statuses that found the publisher's pool empty, in a row: every refusal is logged at
+/// debug level, and a warning goes out once they have gone on for
+/// [`Refusals::WARN_AFTER`] (the others would soon suspect this robot of silence).
+#[derive(Default)]
+struct Refusals {
+    since: Option<Instant>,
+    warned: bool,
+}
+
+impl Refusals {
+    const WARN_AFTER: Duration = Duration::from_secs(1);
+
+    /// Notes one status sent (`refused` false) or refused at `now`; true when this call
+    /// warned.
+    fn note(&mut self, robot: usize, refused: bool, now: Instant) -> bool {
+        if !refused {
+            *self = Self::default();
+            return false;
+        }
+        tracing::debug!(robot, "status pool empty; the status goes on the next pass");
+        let since = *self.since.get_or_insert(now);
+        let refusing = now.saturating_duration_since(since);
+        if self.warned || refusing < Self::WARN_AFTER {
+            return false;
+        }
+        self.warned = true;
+        tracing::warn!(
+            robot,
+            seconds = refusing.as_secs_f64(),
+            "every status sample is still held by readers; statuses are not going out"
+        );
+        true
+    }
+}
+
 /// Now, in microseconds since the Unix epoch: a clock every process of the machine shares.
 fn unix_micros() -> u64 {
     std::time::SystemTime::now()
@@ -175,6 +210,7 @@ fn drive(
     // A status that found the publisher's pool empty: sent on the next pass (the status then
     // says what is true by then, which supersedes it).
     let mut status_unsent = false;
+    let mut status_refusals = Refusals::default();
     let mut last_connect: Option<Instant> = None;
     let mut last_news: Option<Instant> = None;
     let mut conflict_since: Option<Instant> = None;
@@ -395,6 +431,7 @@ fn drive(
                     heartbeat += 1;
                     status_unsent =
                         !status_out.offer_quietly(agent.status(heartbeat, now_s).to_wire(grid))?;
+                    status_refusals.note(me, status_unsent, Instant::now());
                     if !status_unsent {
                         last_status_wall = Some(Instant::now());
                     }
@@ -498,9 +535,8 @@ fn drive(
                 // 256 robots).
                 status_unsent =
                     !status_out.offer_quietly(agent.status(heartbeat, now_s).to_wire(grid))?;
-                if status_unsent {
-                    tracing::debug!(robot = me, "status pool full; the status goes next pass");
-                } else {
+                status_refusals.note(me, status_unsent, Instant::now());
+                if !status_unsent {
                     last_status_wall = Some(Instant::now());
                 }
             }
@@ -531,4 +567,27 @@ fn drive(
         tracing::info!(robot = me, "stopped by a signal");
     }
     Ok(agent.phase())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refused_statuses_warn_once_after_a_second_in_a_row_and_a_sent_one_starts_over() {
+        let t0 = Instant::now();
+        let at = |ms: u64| t0 + Duration::from_millis(ms);
+        let mut r = Refusals::default();
+        assert!(!r.note(1, true, at(0)));
+        assert!(!r.note(1, true, at(900)), "not a second yet");
+        assert!(r.note(1, true, at(1000)), "a second of refusals warns");
+        assert!(!r.note(1, true, at(5000)), "once");
+        assert!(!r.note(1, false, at(5001)));
+        assert!(!r.note(1, true, at(5002)));
+        assert!(
+            !r.note(1, true, at(5900)),
+            "counted again from the new first refusal"
+        );
+        assert!(r.note(1, true, at(6002)));
+    }
 }
