@@ -3,13 +3,13 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use crate::bus::{run_until_error, Bell, Bus, Flow, Ipc, LoopEnd};
+use crate::bus::{run_until_error, Bell, Bus, Flow, Ipc, LoopEnd, Outlet};
 use crate::control::Pose;
 use crate::map::Scenario;
 use crate::plan::PlanSettings;
 use crate::protocol::{
     every_body_driven, own_incarnation, validate_path, validate_status, validate_world, PathHeader,
-    Phase, RunShape, WheelCommand, WireCell, BODY_LOST, PATH_NO_PATH, PATH_REJOIN,
+    Phase, RunShape, StatusMessage, WheelCommand, WireCell, BODY_LOST, PATH_NO_PATH, PATH_REJOIN,
     WORLD_CLOCK_RUNNING, WORLD_RUN_OVER,
 };
 use crate::robot::{Agent, BodyState, Role, WorldInfo};
@@ -97,27 +97,52 @@ pub fn run(options: &RobotOptions) -> Result<u8, RuntimeError> {
     })
 }
 
-/// Statuses that found the publisher's pool empty, in a row: every refusal is logged at
-/// debug level, and a warning goes out once they have gone on for
-/// [`Refusals::WARN_AFTER`] (the others would soon suspect this robot of silence).
+/// A robot's statuses between passes: the heartbeat counter, when one last went out, and
+/// whether the last one found the publisher's pool empty (every sample still in readers'
+/// hands, `bus::STATUS_POOL_SAMPLES`). A refused status is due again on the next pass; a
+/// run of refusals is logged at debug level, and with a warning once it has gone on for
+/// [`Statuses::WARN_AFTER`] (the others would soon suspect this robot of silence).
 #[derive(Default)]
-struct Refusals {
-    since: Option<Instant>,
+struct Statuses {
+    heartbeat: u64,
+    last_sent: Option<Instant>,
+    refused_since: Option<Instant>,
     warned: bool,
 }
 
-impl Refusals {
+impl Statuses {
     const WARN_AFTER: Duration = Duration::from_secs(1);
 
-    /// Notes one status sent (`refused` false) or refused at `now`; true when this call
-    /// warned.
-    fn note(&mut self, robot: usize, refused: bool, now: Instant) -> bool {
-        if !refused {
-            *self = Self::default();
+    /// A status is due: the last one was refused, or went out `every` ago or more.
+    fn due(&self, every: Duration) -> bool {
+        self.refused_since.is_some() || self.last_sent.is_none_or(|t| t.elapsed() >= every)
+    }
+
+    /// Sends `status(heartbeat)` with the next heartbeat, without a wake-up.
+    fn send(
+        &mut self,
+        outlet: &Outlet<Ipc, StatusMessage, ()>,
+        robot: usize,
+        status: impl FnOnce(u64) -> StatusMessage,
+    ) -> Result<(), RuntimeError> {
+        self.heartbeat += 1;
+        let sent = outlet.offer_quietly(status(self.heartbeat))?;
+        self.note(robot, sent, Instant::now());
+        Ok(())
+    }
+
+    /// Notes a status sent, or refused, at `now`; true when this call warned.
+    fn note(&mut self, robot: usize, sent: bool, now: Instant) -> bool {
+        if sent {
+            *self = Self {
+                heartbeat: self.heartbeat,
+                last_sent: Some(now),
+                ..Self::default()
+            };
             return false;
         }
         tracing::debug!(robot, "status pool empty; the status goes on the next pass");
-        let since = *self.since.get_or_insert(now);
+        let since = *self.refused_since.get_or_insert(now);
         let refusing = now.saturating_duration_since(since);
         if self.warned || refusing < Self::WARN_AFTER {
             return false;
@@ -205,12 +230,7 @@ fn drive(
     let mut fresh_world = false;
     let mut last_world_wall: Option<Instant> = None;
     let mut last_control_s: Option<f64> = None;
-    let mut heartbeat = 0u64;
-    let mut last_status_wall: Option<Instant> = None;
-    // A status that found the publisher's pool empty: sent on the next pass (the status then
-    // says what is true by then, which supersedes it).
-    let mut status_unsent = false;
-    let mut status_refusals = Refusals::default();
+    let mut statuses = Statuses::default();
     let mut last_connect: Option<Instant> = None;
     let mut last_news: Option<Instant> = None;
     let mut conflict_since: Option<Instant> = None;
@@ -426,15 +446,8 @@ fn drive(
                 gate_open = world_known && every_body_driven(&world.bodies);
             }
             if held_off || !gate_open {
-                let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= heartbeat_every);
-                if heartbeat_due || status_unsent {
-                    heartbeat += 1;
-                    status_unsent =
-                        !status_out.offer_quietly(agent.status(heartbeat, now_s).to_wire(grid))?;
-                    status_refusals.note(me, status_unsent, Instant::now());
-                    if !status_unsent {
-                        last_status_wall = Some(Instant::now());
-                    }
+                if statuses.due(heartbeat_every) {
+                    statuses.send(&status_out, me, |hb| agent.status(hb, now_s).to_wire(grid))?;
                 }
                 return Ok(Flow::Continue);
             }
@@ -524,21 +537,14 @@ fn drive(
                     sim_time_s: now_s,
                 })?;
             }
-            let heartbeat_due = last_status_wall.is_none_or(|t| t.elapsed() >= heartbeat_every);
-            if actions.status_changed || heartbeat_due || status_unsent {
-                heartbeat += 1;
+            if actions.status_changed || statuses.due(heartbeat_every) {
                 // Without a wake-up: nobody sleeps on statuses. The simulator reads them on
                 // every tick (and every 100 ms while the clock holds), the supervisor on its
                 // passes (world samples, and every 100 ms), robots on their own passes; a
                 // wake-up of both per status cost the planning chain as much as a search, and
                 // while the fleet drives a pass of each per status (thousands a second with
                 // 256 robots).
-                status_unsent =
-                    !status_out.offer_quietly(agent.status(heartbeat, now_s).to_wire(grid))?;
-                status_refusals.note(me, status_unsent, Instant::now());
-                if !status_unsent {
-                    last_status_wall = Some(Instant::now());
-                }
+                statuses.send(&status_out, me, |hb| agent.status(hb, now_s).to_wire(grid))?;
             }
             if run_over {
                 return Ok(Flow::Stop);
@@ -574,20 +580,25 @@ mod tests {
     use super::*;
 
     #[test]
-    fn refused_statuses_warn_once_after_a_second_in_a_row_and_a_sent_one_starts_over() {
+    fn refused_statuses_stay_due_and_warn_once_after_a_second_in_a_row() {
         let t0 = Instant::now();
         let at = |ms: u64| t0 + Duration::from_millis(ms);
-        let mut r = Refusals::default();
-        assert!(!r.note(1, true, at(0)));
-        assert!(!r.note(1, true, at(900)), "not a second yet");
-        assert!(r.note(1, true, at(1000)), "a second of refusals warns");
-        assert!(!r.note(1, true, at(5000)), "once");
-        assert!(!r.note(1, false, at(5001)));
-        assert!(!r.note(1, true, at(5002)));
+        let hour = Duration::from_secs(3600);
+        let mut s = Statuses::default();
+        assert!(s.due(hour), "the first status is due at once");
+        assert!(!s.note(1, true, at(0)));
+        assert!(!s.due(hour), "sent: due only after its period");
+        assert!(!s.note(1, false, at(10)));
+        assert!(s.due(hour), "refused: due again on the next pass");
+        assert!(!s.note(1, false, at(900)), "not a second yet");
+        assert!(s.note(1, false, at(1010)), "a second of refusals warns");
+        assert!(!s.note(1, false, at(5000)), "once");
+        assert!(!s.note(1, true, at(5001)));
+        assert!(!s.note(1, false, at(5002)));
         assert!(
-            !r.note(1, true, at(5900)),
+            !s.note(1, false, at(5900)),
             "counted again from the new first refusal"
         );
-        assert!(r.note(1, true, at(6002)));
+        assert!(s.note(1, false, at(6002)));
     }
 }
