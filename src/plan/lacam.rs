@@ -158,7 +158,7 @@ impl Search<'_> {
         let mut rounds = 0u64;
         while let Some(&top) = stack.last() {
             rounds += 1;
-            if rounds % 256 == 0 && !keep_going() {
+            if rounds.is_multiple_of(256) && !keep_going() {
                 return LacamOutcome::GaveUp {
                     generated: self.generated,
                 };

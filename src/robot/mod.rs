@@ -1665,7 +1665,7 @@ goal = [7, 5]
                 if paused(i, now) {
                     continue;
                 }
-                if !a.is_unhindered() || tick % news_every == 0 {
+                if !a.is_unhindered() || tick.is_multiple_of(news_every) {
                     newest.iter().flatten().for_each(|st| a.on_status(*st));
                 }
                 let actions = a.step(now, Some(poses[i]));
