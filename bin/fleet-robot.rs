@@ -30,7 +30,10 @@ struct Args {
 
 fn main() -> ExitCode {
     fleet::cli::init_logging();
-    let args = Args::parse();
+    let args = match fleet::cli::parse_args::<Args>("fleet-robot") {
+        Ok(args) => args,
+        Err(code) => return code,
+    };
     let options = RobotOptions {
         run: args.run,
         config: args.config,

@@ -17,7 +17,7 @@ struct Args {
     #[arg(long)]
     config: Option<PathBuf>,
     /// Sim seconds per wall second.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     speed: f64,
     /// Write the run trace (bincode) here.
     #[arg(long, value_name = "FILE")]
@@ -26,42 +26,70 @@ struct Args {
     #[arg(long, value_name = "FILE")]
     result: Option<PathBuf>,
     /// Fail the run when it is not over after this many sim seconds.
-    #[arg(long, value_name = "SECS", default_value_t = 3600.0)]
+    #[arg(
+        long,
+        value_name = "SECS",
+        allow_negative_numbers = true,
+        default_value_t = 3600.0
+    )]
     max_sim_time: f64,
     /// Declare a robot lost when it is silent this many wall seconds (a dead process is
     /// found sooner, among iceoryx2's dead nodes).
-    #[arg(long, value_name = "SECS", default_value_t = 2.0)]
+    #[arg(
+        long,
+        value_name = "SECS",
+        allow_negative_numbers = true,
+        default_value_t = 2.0
+    )]
     failure_timeout: f64,
     /// When everyone else is done, wait this many wall seconds for lost robots to rejoin.
-    #[arg(long, value_name = "SECS", default_value_t = 3.0)]
+    #[arg(
+        long,
+        value_name = "SECS",
+        allow_negative_numbers = true,
+        default_value_t = 3.0
+    )]
     rejoin_wait: f64,
 }
 
-/// A non-negative number of seconds, or exit 2 with one line.
-fn seconds(flag: &str, value: f64) -> Result<std::time::Duration, ExitCode> {
-    if value.is_finite() && value >= 0.0 {
+/// A number of seconds (above zero, or `zero_ok`), or exit 2 with one line.
+fn seconds(flag: &str, value: f64, zero_ok: bool) -> Result<std::time::Duration, ExitCode> {
+    if value.is_finite() && (value > 0.0 || (zero_ok && value == 0.0)) {
         Ok(std::time::Duration::from_secs_f64(value))
     } else {
-        eprintln!("fleet-sim: {flag} must be a non-negative number of seconds, found {value}");
+        let what = if zero_ok {
+            "a non-negative"
+        } else {
+            "a positive"
+        };
+        fleet::eprint_line(&format!(
+            "fleet-sim: {flag} must be {what} number of seconds, found {value}"
+        ));
         Err(ExitCode::from(2))
     }
 }
 
 fn main() -> ExitCode {
     fleet::cli::init_logging();
-    let args = Args::parse();
+    let args = match fleet::cli::parse_args::<Args>("fleet-sim") {
+        Ok(args) => args,
+        Err(code) => return code,
+    };
     let options = SimOptions {
         run: args.run,
         config: args.config,
         speed: args.speed,
         trace: args.trace,
         result: args.result,
-        max_sim_time_s: args.max_sim_time,
-        failure_timeout: match seconds("--failure-timeout", args.failure_timeout) {
+        max_sim_time_s: match seconds("--max-sim-time", args.max_sim_time, false) {
+            Ok(d) => d.as_secs_f64(),
+            Err(code) => return code,
+        },
+        failure_timeout: match seconds("--failure-timeout", args.failure_timeout, false) {
             Ok(d) => d,
             Err(code) => return code,
         },
-        rejoin_wait: match seconds("--rejoin-wait", args.rejoin_wait) {
+        rejoin_wait: match seconds("--rejoin-wait", args.rejoin_wait, true) {
             Ok(d) => d,
             Err(code) => return code,
         },

@@ -42,7 +42,11 @@ fn run(cli: Cli) -> Result<u8, CliError> {
 
 fn main() -> ExitCode {
     fleet::cli::init_logging();
-    match run(Cli::parse()) {
+    let cli = match fleet::cli::parse_args::<Cli>("fleet") {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
+    match run(cli) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
             fleet::eprint_line(&format!("fleet: {e}"));

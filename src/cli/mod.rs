@@ -48,6 +48,42 @@ impl CliError {
     }
 }
 
+/// Parses the process's arguments. A mistake in them is one line on standard error (what
+/// clap says, without its usage block) and exit 2; `--help` and `--version` print as usual.
+pub fn parse_args<T: clap::Parser>(program: &str) -> Result<T, std::process::ExitCode> {
+    T::try_parse().map_err(|e| argument_error(program, &e))
+}
+
+fn argument_error(program: &str, e: &clap::Error) -> std::process::ExitCode {
+    use clap::error::ErrorKind;
+    match e.kind() {
+        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => {
+            let _ = e.print();
+            std::process::ExitCode::SUCCESS
+        }
+        ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            let _ = e.print();
+            std::process::ExitCode::from(EXIT_BAD_INPUT)
+        }
+        _ => {
+            crate::eprint_line(&argument_error_line(program, &e.render().to_string()));
+            std::process::ExitCode::from(EXIT_BAD_INPUT)
+        }
+    }
+}
+
+/// clap's message as one line: its first paragraph, without the `error:` label.
+fn argument_error_line(program: &str, rendered: &str) -> String {
+    let first: Vec<&str> = rendered
+        .lines()
+        .map(str::trim)
+        .take_while(|l| !l.is_empty())
+        .collect();
+    let text = first.join(" ");
+    let text = text.strip_prefix("error:").unwrap_or(&text).trim();
+    format!("{program}: {text} (see {program} --help)")
+}
+
 /// Logs to standard error, quiet by default (warnings only); `RUST_LOG` raises it, as a list
 /// of `level` and `target=level` (`warn,fleet::runtime::sim=info`). Every fleet binary calls
 /// this first, so all processes of a run log alike. (A target filter, not `EnvFilter`: its
@@ -88,4 +124,46 @@ pub(crate) fn write_output(path: &std::path::Path, text: &str) -> Result<(), Cli
         path: path.to_path_buf(),
         source,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser, Debug)]
+    #[command(name = "demo")]
+    struct Demo {
+        #[arg(long)]
+        run: String,
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+    }
+
+    fn line_for(args: &[&str]) -> String {
+        let e = Demo::try_parse_from(args).unwrap_err();
+        argument_error_line("demo", &e.render().to_string())
+    }
+
+    #[test]
+    fn an_argument_mistake_is_one_line_that_names_it() {
+        let missing = line_for(&["demo"]);
+        assert_eq!(
+            missing,
+            "demo: the following required arguments were not provided: --run <RUN> \
+             (see demo --help)"
+        );
+        let bad = line_for(&["demo", "--run", "r", "--speed", "abc"]);
+        assert!(!bad.contains('\n'));
+        assert!(
+            bad.starts_with("demo: invalid value 'abc' for '--speed"),
+            "{bad}"
+        );
+        let unknown = line_for(&["demo", "--run", "r", "--bogus"]);
+        assert!(
+            unknown.starts_with("demo: unexpected argument '--bogus' found"),
+            "{unknown}"
+        );
+        assert!(!unknown.contains("Usage"), "{unknown}");
+    }
 }
