@@ -461,15 +461,17 @@ fn bad_flags_exit_2() {
         vec!["plan", "configs/maze1.toml", "--method", "cbs"],
         vec!["validate", "configs/maze1.toml"],
         vec!["validate", "a.map", "b.scen", "many", "s.json"],
+        vec!["plan", "configs/maze1.toml", "--format", "xml"],
+        vec!["plan", "configs/maze1.toml", "--out", "no/such/folder/plan.json"],
+        vec!["plan", "configs/maze1.toml", "--out", "configs"],
+        vec!["render", "configs/maze1.toml", "--out", "no/such/folder/maze1.svg"],
     ] {
         let out = run(fleet().args(&args).current_dir(repo(".")));
-        assert_eq!(
-            out.status.code(),
-            Some(2),
-            "{args:?}: {}",
-            text(&out.stderr)
-        );
-        assert!(!text(&out.stderr).contains("panicked"));
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"));
+        // One line, naming what is wrong: not clap's usage block.
+        assert_eq!(stderr.trim().lines().count(), 1, "{args:?}: {stderr}");
     }
 }
 

@@ -264,6 +264,9 @@ pub fn run(args: &PlanArgs) -> Result<u8, CliError> {
         args.scen.as_deref(),
         args.agents,
     )?;
+    if let Some(out) = &args.out {
+        crate::check_output_file(out).map_err(CliError::Usage)?;
+    }
     let settings = args.planning.settings();
     if args.method == MethodArg::Lacam {
         if settings.separation != Separation::VertexEdge {

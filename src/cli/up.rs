@@ -15,7 +15,7 @@ pub struct UpArgs {
     /// A fleet scenario file (.toml); without one, the embedded maze1 demo runs.
     pub config: Option<PathBuf>,
     /// Sim seconds per wall second.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub speed: f64,
     /// Write the run summary (JSON) here (`-` for standard output).
     #[arg(long, value_name = "FILE")]
@@ -30,7 +30,12 @@ pub struct UpArgs {
     #[arg(long)]
     pub run: Option<String>,
     /// Give up after this many wall seconds.
-    #[arg(long, value_name = "SECS", default_value_t = 600.0)]
+    #[arg(
+        long,
+        value_name = "SECS",
+        allow_negative_numbers = true,
+        default_value_t = 600.0
+    )]
     pub timeout: f64,
     /// Benchmark the planning pipeline: start all robots, then the simulator, and write the
     /// timings (JSON) to this file.
@@ -45,7 +50,12 @@ pub struct UpArgs {
     pub max_restarts: u32,
     /// Declare a robot lost when it is silent this many wall seconds (a killed process is
     /// found sooner, among iceoryx2's dead nodes).
-    #[arg(long, value_name = "SECS", default_value_t = 2.0)]
+    #[arg(
+        long,
+        value_name = "SECS",
+        allow_negative_numbers = true,
+        default_value_t = 2.0
+    )]
     pub failure_timeout: f64,
     #[command(flatten)]
     pub planning: PlanningArgs,
@@ -105,6 +115,17 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
             args.failure_timeout
         )));
     }
+    // Every output is checked before the run: a path that cannot be written fails now,
+    // not after minutes of running.
+    for path in [&args.summary, &args.trace, &args.timings]
+        .into_iter()
+        .flatten()
+    {
+        crate::check_output_file(path).map_err(CliError::Usage)?;
+    }
+    if let Some(dir) = &args.render {
+        crate::check_output_folder(dir).map_err(CliError::Usage)?;
+    }
     let scenario = crate::runtime::load_scenario(args.config.as_deref())?;
     let rotation_m = scenario.rotation_clearance_m();
     if args.planning.separation == SeparationArg::VertexEdge && rotation_m <= 0.0 {
@@ -120,12 +141,6 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
         .as_ref()
         .filter(|_| args.trace.is_none())
         .map(|dir| dir.join("run.trace"));
-    if let Some(dir) = &args.render {
-        std::fs::create_dir_all(dir).map_err(|source| CliError::Write {
-            path: dir.clone(),
-            source,
-        })?;
-    }
     let options = UpOptions {
         config: args.config.clone(),
         speed: args.speed,

@@ -197,6 +197,9 @@ pub fn run(options: &SimOptions) -> Result<SimResult, RuntimeError> {
             options.speed
         )));
     }
+    for path in [&options.trace, &options.result].into_iter().flatten() {
+        crate::check_output_file(path).map_err(RuntimeError::Usage)?;
+    }
     let scenario = load_scenario(options.config.as_deref())?;
     let (_ns, config) = enter_run(&options.run)?;
     let shape = RunShape::new(scenario.robots.len(), &scenario.grid);
@@ -748,7 +751,13 @@ fn simulate(
         let trace = recorder.finish(&world);
         write_trace(path, &trace).map_err(|e| RuntimeError::Output {
             path: path.clone(),
-            message: e.to_string(),
+            // The path once, in front.
+            message: match e {
+                crate::sim::SimError::TraceWrite { source, .. } => {
+                    format!("cannot write the trace: {source}")
+                }
+                other => other.to_string(),
+            },
         })?;
     }
     // The trace is written first, so a failed run still leaves its record.
