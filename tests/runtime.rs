@@ -6,9 +6,19 @@
 use std::process::Command;
 
 mod common;
-use common::{repo, Run, FLEET};
+use common::{repo, signal, Run, FLEET};
 
 const FLEET_ROBOT: &str = env!("CARGO_BIN_EXE_fleet-robot");
+const FLEET_SIM: &str = env!("CARGO_BIN_EXE_fleet-sim");
+
+/// Asserts that `out` failed with exit 2 and one line on stderr, which contains `what`.
+fn one_line_exit_2(out: &std::process::Output, what: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains(what), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
 
 /// Runs `config` at a high speed; returns the exit code and the summary.
 fn run_config(test: &str, config: &str, extra: &[&str]) -> (i32, serde_json::Value, Run) {
@@ -243,6 +253,81 @@ fn bad_input_is_one_line_and_exit_2() {
     assert_eq!(out.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("robot id 9"), "{stderr}");
+
+    // Argument mistakes are one line too, not clap's usage block.
+    let out = Command::new(FLEET_ROBOT)
+        .args(["--id", "1"])
+        .output()
+        .unwrap();
+    one_line_exit_2(&out, "--run <RUN>");
+    let out = Command::new(FLEET_SIM).output().unwrap();
+    one_line_exit_2(&out, "--run <RUN>");
+    let out = Command::new(FLEET)
+        .args(["up", "--bogus"])
+        .output()
+        .unwrap();
+    one_line_exit_2(&out, "'--bogus'");
+    let out = Command::new(FLEET)
+        .args(["up", "--speed", "-1"])
+        .output()
+        .unwrap();
+    one_line_exit_2(&out, "--speed must be a positive number");
+    let out = Command::new(FLEET_SIM)
+        .args(["--run", &run.name, "--failure-timeout", "0"])
+        .output()
+        .unwrap();
+    one_line_exit_2(&out, "--failure-timeout must be a positive number");
+    // An output that cannot be written is found before the run, not after it.
+    let nowhere = run.file("no/such/folder/run.trace");
+    for flag in ["--trace", "--summary", "--timings"] {
+        let started = std::time::Instant::now();
+        let out = Command::new(FLEET)
+            .args(["up", flag, nowhere.to_str().unwrap(), "--run", &run.name])
+            .env("FLEET_RUN_DIR", &run.base)
+            .output()
+            .unwrap();
+        one_line_exit_2(&out, "there is no folder");
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(10),
+            "{flag}: a refused output runs nothing"
+        );
+    }
+    assert_eq!(run.shm_files(), 0);
+}
+
+#[test]
+fn ctrl_c_ends_the_run_cleanly_with_exit_1() {
+    // SIGINT to the supervisor alone, as `kill -INT` or a service manager would send it
+    // (Ctrl-C on a terminal reaches the robots too): it passes the word on, every process
+    // leaves by itself, and nothing of the run is left.
+    let mut run = Run::new("interrupt");
+    let summary = run.file("summary.json");
+    run.start(
+        &[
+            repo("configs/maze1.toml").to_str().unwrap(),
+            "--speed",
+            "1",
+            "--summary",
+            summary.to_str().unwrap(),
+        ],
+        &[],
+    );
+    run.wait_until_moving();
+    signal(run.child.as_ref().unwrap().id(), libc::SIGINT);
+    let code = run.wait().code();
+    let log = run.log();
+    assert_eq!(code, Some(1), "log:\n{log}");
+    assert!(log.contains("fleet up: interrupted"), "log:\n{log}");
+    assert!(
+        !log.contains("WARN"),
+        "an interruption is no failure; log:\n{log}"
+    );
+    assert_eq!(run.summary()["robots"], 3);
+    assert!(
+        run.wait_for_no_processes(std::time::Duration::from_secs(10)),
+        "log:\n{log}"
+    );
+    assert_eq!(run.shm_files(), 0, "the run's shared memory is removed");
 }
 
 #[test]

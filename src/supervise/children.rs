@@ -109,10 +109,23 @@ impl Children {
         }
     }
 
-    /// SIGKILLs and reaps every child still running.
-    pub fn kill_all(&mut self) {
+    /// Sends SIGINT to every running child (see [`Children::interrupt`]).
+    pub fn interrupt_all(&self) {
+        let names: Vec<&String> = self.running.iter().map(|(n, _)| n).collect();
+        for name in names {
+            self.interrupt(name);
+        }
+    }
+
+    /// SIGKILLs and reaps every child still running; `expected` when the run was
+    /// interrupted, which makes it news rather than a warning.
+    pub fn kill_all(&mut self, expected: bool) {
         for (name, child) in &mut self.running {
-            tracing::warn!(process = %name, "still running at the end of the run; killing it");
+            if expected {
+                tracing::info!(process = %name, "still running at the end of the run; killing it");
+            } else {
+                tracing::warn!(process = %name, "still running at the end of the run; killing it");
+            }
             let _ = child.kill();
             if let Ok(status) = child.wait() {
                 self.exited.push((name.clone(), status));

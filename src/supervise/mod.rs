@@ -8,6 +8,7 @@
 
 mod children;
 mod summary;
+mod terminal;
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -153,6 +154,9 @@ pub fn up(
     let sim_bin = sibling_binary("fleet-sim")?;
     let robot_bin = sibling_binary("fleet-robot")?;
     let result_file = ns.dir.join("sim-result.json");
+    // Before any child starts: on a terminal, the children's standard error is the relay
+    // that keeps their lines off the progress line.
+    let mut progress = Progress::new(options.progress);
     let mut children = Children::default();
     let config_args: Vec<String> = match &options.config {
         Some(path) => vec!["--config".to_string(), absolute(path).display().to_string()],
@@ -206,7 +210,6 @@ pub fn up(
     let mut sim_time_s = 0.0;
     let mut run_over = false;
     let mut ending = Ending::Completed;
-    let mut progress = Progress::new(options.progress);
     let mut sim_spawned = !options.gate;
     let mut timings = Timings {
         robots: n,
@@ -308,12 +311,13 @@ pub fn up(
             Ok(Flow::Continue)
         },
     );
-    progress.finish();
     let end = end?;
     if end == LoopEnd::Signal {
         ending = Ending::Interrupted;
-        // Ctrl-C reached the terminal's session; the simulator is in its own.
-        children.interrupt("fleet-sim");
+        // Ctrl-C reached the terminal's session, but the simulator is in its own, and a
+        // SIGINT or SIGTERM sent to the supervisor alone reaches no child: pass it on to
+        // all, so each leaves by itself and removes its own files.
+        children.interrupt_all();
     }
     if let (Some(first), Some(last)) = (
         first_world,
@@ -324,13 +328,24 @@ pub fn up(
     }
     // The robots leave by themselves once the simulator says the run is over, or once it
     // has gone silent; give them a moment, then stop whoever is left.
+    // Interrupted, they were told to stop and do so within a pass; a timed-out run may have
+    // hung processes, which are killed at once.
     let grace = match ending {
         Ending::Completed | Ending::SimulatorFailed => Duration::from_secs(5),
-        _ => Duration::from_millis(200),
+        Ending::Interrupted => Duration::from_secs(2),
+        Ending::TimedOut => Duration::from_millis(200),
     };
     children.wait_all(grace);
-    children.kill_all();
-    let failed_children = children.failures();
+    // (A timed-out run's killing is worth a warning: its processes did not finish in time.)
+    children.kill_all(ending == Ending::Interrupted);
+    progress.finish();
+    let cut_short = matches!(ending, Ending::Interrupted | Ending::TimedOut);
+    // A run cut short ends its processes itself: their exit says nothing.
+    let failed_children = if cut_short {
+        Vec::new()
+    } else {
+        children.failures()
+    };
     let sim_result: Option<SimResult> = std::fs::read_to_string(&result_file)
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
@@ -369,14 +384,26 @@ impl Drop for NamespaceGuard {
 /// Live progress: a redrawn line on a terminal, a log line per change otherwise.
 struct Progress {
     terminal: bool,
+    /// On a terminal, every other line of the run goes above the progress line (`None` if
+    /// the relay could not start: then lines may land on the end of the progress line).
+    screen: Option<terminal::Screen>,
     last: Option<(usize, usize, usize, usize)>,
     last_draw: Option<Instant>,
 }
 
 impl Progress {
     fn new(terminal: bool) -> Self {
+        let terminal = terminal && std::io::stderr().is_terminal();
+        let screen = if terminal {
+            terminal::Screen::start()
+                .inspect_err(|e| tracing::warn!(error = %e, "cannot relay the run's lines above the progress line"))
+                .ok()
+        } else {
+            None
+        };
         Self {
-            terminal: terminal && std::io::stderr().is_terminal(),
+            terminal,
+            screen,
             last: None,
             last_draw: None,
         }
@@ -395,10 +422,14 @@ impl Progress {
                 .last_draw
                 .is_none_or(|t| t.elapsed() >= Duration::from_millis(100))
             {
-                eprint!(
-                    "\r\x1b[2Kplanned {planned}/{n}  moving {moving}  arrived {arrived}/{n}  \
+                let text = format!(
+                    "planned {planned}/{n}  moving {moving}  arrived {arrived}/{n}  \
                      no path/failed {stuck}  sim {sim_time_s:.1} s"
                 );
+                match &self.screen {
+                    Some(screen) => screen.progress(text),
+                    None => eprint!("\r\x1b[2K{text}"),
+                }
                 self.last_draw = Some(Instant::now());
             }
         } else if self.last != Some(now) {
@@ -410,9 +441,13 @@ impl Progress {
         self.last = Some(now);
     }
 
-    fn finish(&self) {
-        if self.terminal {
-            eprintln!();
+    /// Ends the progress line; on a terminal, once every child has gone (they write
+    /// through the relay until then).
+    fn finish(self) {
+        match self.screen {
+            Some(screen) => drop(screen),
+            None if self.terminal => eprintln!(),
+            None => {}
         }
     }
 }
