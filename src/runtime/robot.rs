@@ -24,6 +24,9 @@ const SIM_SILENCE_ALIVE: Duration = Duration::from_secs(15);
 /// How long a robot waits before listing the nodes again once it found a silent simulator's
 /// node alive.
 const SIM_RECHECK: Duration = Duration::from_secs(3);
+/// A robot that has heard no simulator this long after it started says once that it waits
+/// (started by hand before `fleet-sim`, say, or in the wrong run).
+const NO_SIM_YET_NOTICE: Duration = Duration::from_secs(10);
 /// A process that finds another one driving its robot's body gives up after this long (the
 /// simulator may still be finding out that the other one died).
 const OWNER_CONFLICT_PATIENCE: Duration = Duration::from_secs(3);
@@ -238,6 +241,7 @@ fn drive(
     let mut world_source: Option<u128> = None;
     let mut last_sim_check: Option<Instant> = None;
     let mut sim_alive = true;
+    let mut told_no_sim = false;
     let started = Instant::now();
     let planning_delay = fault_planning_delay(me);
     if let Some(d) = planning_delay {
@@ -548,6 +552,19 @@ fn drive(
             }
             if run_over {
                 return Ok(Flow::Stop);
+            }
+            if last_world_wall.is_none()
+                && !options.wait_for_sim
+                && !told_no_sim
+                && started.elapsed() > NO_SIM_YET_NOTICE
+            {
+                told_no_sim = true;
+                tracing::warn!(
+                    robot = me,
+                    run = %options.run,
+                    seconds = started.elapsed().as_secs(),
+                    "no world sample from a simulator yet; waiting for fleet-sim of this run"
+                );
             }
             if let Some(t) = last_world_wall.filter(|t| t.elapsed() > SIM_SILENCE) {
                 // Gone for sure when its node is; a live but silent one gets longer.
