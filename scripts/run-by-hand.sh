@@ -8,6 +8,8 @@
 #
 # CONFIG defaults to configs/maze1.toml, SPEED (sim seconds per wall second) to 1. Build
 # first: cargo build --release --bins (or set FLEET_BIN to the directory of the binaries).
+# Exits as `fleet up` does: 0 every robot arrived, 3 some goal unreachable, 1 a collision or
+# a failure.
 set -euo pipefail
 
 here="$(cd "$(dirname "$0")/.." && pwd)"
@@ -26,11 +28,13 @@ cleanup() {
     prefix=$(sed -n 's/^prefix = "\(.*\)"/\1/p' "$FLEET_RUN_DIR/$run/iceoryx2.toml" 2>/dev/null || true)
     [ -n "$prefix" ] && rm -f /dev/shm/"$prefix"*
     rm -rf "${FLEET_RUN_DIR:?}/$run"
+    rm -f "/tmp/$run.result.json"
 }
 trap cleanup EXIT
 
 echo "run $run: $config, $robots robots, speed $speed"
-"$bin/fleet-sim" --run "$run" --config "$config" --speed "$speed" --trace "/tmp/$run.trace" &
+"$bin/fleet-sim" --run "$run" --config "$config" --speed "$speed" --trace "/tmp/$run.trace" \
+    --result "/tmp/$run.result.json" &
 sim=$!
 pids+=("$sim")
 for id in $(seq 1 "$robots"); do
@@ -42,5 +46,9 @@ status=0
 wait "$sim" || status=$?
 for pid in "${pids[@]:1}"; do wait "$pid" || true; done
 pids=()
-echo "simulator exited with $status; trace in /tmp/$run.trace"
+# The verdict of `fleet up` (DESIGN.md): 3 when a goal was unreachable without a collision.
+if [ "$status" -eq 0 ] && ! grep -q '"unreachable": \[\]' "/tmp/$run.result.json"; then
+    status=3
+fi
+echo "simulator exited; exit $status (0 all arrived, 3 some goal unreachable, 1 a collision or a failure); trace in /tmp/$run.trace"
 exit "$status"

@@ -11,6 +11,8 @@ here="$(cd "$(dirname "$0")/.." && pwd)"
 config="$1"; n="$2"; shift 2
 bin="${FLEET_BIN:-${CARGO_TARGET_DIR:-$here/target}/release}"
 case "$n" in ''|*[!0-9]*) echo "N must be a whole number, not '$n'" >&2; exit 2 ;; esac
+[ "$n" -ge 1 ] || { echo "N must be at least 1: a run needs a robot" >&2; exit 2; }
+[ -f "$config" ] || { echo "$config: no such file" >&2; exit 2; }
 
 # The copy sits next to the original, so a relative [map] file still resolves.
 dir="$(cd "$(dirname "$config")" && pwd)"
@@ -23,6 +25,7 @@ awk -v n="$n" '
     /^\[/ && !/^\[\[robots\]\]/ { skipping = 0 }
     !skipping { print }
 ' "$config" > "$copy"
-have=$(grep -c '^\[\[robots\]\]' "$copy")
+# (grep -c exits 1 when it counts nothing, which set -e would take for a failure.)
+have=$(grep -c '^\[\[robots\]\]' "$copy" || true)
 [ "$have" -eq "$n" ] || { echo "$config has only $have robots" >&2; exit 2; }
 "$bin/fleet" up "$copy" "$@"
