@@ -462,9 +462,19 @@ fn bad_flags_exit_2() {
         vec!["validate", "configs/maze1.toml"],
         vec!["validate", "a.map", "b.scen", "many", "s.json"],
         vec!["plan", "configs/maze1.toml", "--format", "xml"],
-        vec!["plan", "configs/maze1.toml", "--out", "no/such/folder/plan.json"],
+        vec![
+            "plan",
+            "configs/maze1.toml",
+            "--out",
+            "no/such/folder/plan.json",
+        ],
         vec!["plan", "configs/maze1.toml", "--out", "configs"],
-        vec!["render", "configs/maze1.toml", "--out", "no/such/folder/maze1.svg"],
+        vec![
+            "render",
+            "configs/maze1.toml",
+            "--out",
+            "no/such/folder/maze1.svg",
+        ],
     ] {
         let out = run(fleet().args(&args).current_dir(repo(".")));
         let stderr = text(&out.stderr);
