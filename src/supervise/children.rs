@@ -97,23 +97,12 @@ impl Children {
         }
     }
 
-    /// Sends SIGINT to the running child `name`, as Ctrl-C on the terminal would: for a child
-    /// in a session of its own (see [`own_session`]), which the terminal's signal misses.
-    pub fn interrupt(&self, name: &str) {
-        for (_, child) in self.running.iter().filter(|(n, _)| n == name) {
-            if let Ok(pid) = libc::pid_t::try_from(child.id()) {
-                // SAFETY: kill(2) takes no pointers; the pid is a child not yet reaped, so it
-                // names this child and no other process.
-                unsafe { libc::kill(pid, libc::SIGINT) };
-            }
-        }
-    }
-
-    /// Sends SIGINT to every running child (see [`Children::interrupt`]).
+    /// Sends SIGINT to every running child, as Ctrl-C on the terminal would: it reaches a
+    /// child in a session of its own (see [`own_session`]), which the terminal's signal
+    /// misses, and every child when the supervisor alone was signalled.
     pub fn interrupt_all(&self) {
-        let names: Vec<&String> = self.running.iter().map(|(n, _)| n).collect();
-        for name in names {
-            self.interrupt(name);
+        for (_, child) in &self.running {
+            send_sigint(child);
         }
     }
 
@@ -150,6 +139,14 @@ impl Children {
             .filter(|(_, s)| !s.success())
             .map(|(n, s)| (n.clone(), s.code()))
             .collect()
+    }
+}
+
+fn send_sigint(child: &std::process::Child) {
+    if let Ok(pid) = libc::pid_t::try_from(child.id()) {
+        // SAFETY: kill(2) takes no pointers; the pid is a child not yet reaped, so it names
+        // this child and no other process.
+        unsafe { libc::kill(pid, libc::SIGINT) };
     }
 }
 
