@@ -123,10 +123,11 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
     {
         crate::check_output_file(path).map_err(CliError::Usage)?;
     }
+    let scenario = crate::runtime::load_scenario(args.config.as_deref())?;
+    // (The figures' folder is made once the scenario is known to be good.)
     if let Some(dir) = &args.render {
         crate::check_output_folder(dir).map_err(CliError::Usage)?;
     }
-    let scenario = crate::runtime::load_scenario(args.config.as_deref())?;
     let rotation_m = scenario.rotation_clearance_m();
     if args.planning.separation == SeparationArg::VertexEdge && rotation_m <= 0.0 {
         eprintln!(
