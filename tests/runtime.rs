@@ -364,3 +364,47 @@ fn a_run_cut_short_by_its_timeout_leaves_no_process_and_no_shared_memory() {
     );
     assert_eq!(run.shm_files(), 0, "the run's shared memory is removed");
 }
+
+#[test]
+fn the_by_hand_script_starts_every_process_itself_and_exits_as_fleet_up_does() {
+    // scripts/run-by-hand.sh: the simulator and each robot started one by one, no
+    // supervisor, as a deployment would. It ends with fleet up's verdict and leaves none of
+    // the run's processes or shared memory.
+    let bin_dir = std::path::Path::new(FLEET).parent().unwrap();
+    for (config, expected) in [("configs/maze1.toml", 0), ("configs/blocked.toml", 3)] {
+        let run = Run::new("by-hand");
+        let out = Command::new("bash")
+            .arg(repo("scripts/run-by-hand.sh"))
+            .arg(repo(config))
+            .arg("20")
+            .env("FLEET_BIN", bin_dir)
+            .env("FLEET_RUN_DIR", &run.base)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        // "run by-hand-PID: CONFIG, N robots, speed S"
+        let name = stdout
+            .split_whitespace()
+            .nth(1)
+            .map(|n| n.trim_end_matches(':').to_string())
+            .unwrap_or_default();
+        let _ = std::fs::remove_file(format!("/tmp/{name}.trace"));
+        assert_eq!(
+            out.status.code(),
+            Some(expected),
+            "{config}\nstdout:\n{stdout}\nstderr:\n{stderr}"
+        );
+        assert!(name.starts_with("by-hand-"), "{stdout}");
+        assert!(
+            common::processes_of(&name, &[]).is_empty(),
+            "{config}: processes left"
+        );
+        let ns = fleet::bus::RunNamespace::in_base(&run.base, &name).unwrap();
+        assert!(ns.shm_files().is_empty(), "{config}: shared memory left");
+        assert!(
+            !run.base.join(&name).exists(),
+            "{config}: the run's folder is left"
+        );
+    }
+}
