@@ -11,13 +11,21 @@ use common::{repo, signal, Run, FLEET};
 const FLEET_ROBOT: &str = env!("CARGO_BIN_EXE_fleet-robot");
 const FLEET_SIM: &str = env!("CARGO_BIN_EXE_fleet-sim");
 
-/// Asserts that `out` failed with exit 2 and one line on stderr, which contains `what`.
-fn one_line_exit_2(out: &std::process::Output, what: &str) {
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
+/// Asserts that a process failed with exit 2 and one line on stderr, which contains `what`.
+fn assert_one_line_exit_2(code: Option<i32>, stderr: &str, what: &str) {
+    assert_eq!(code, Some(2), "{stderr}");
     assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
     assert!(stderr.contains(what), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+/// [`assert_one_line_exit_2`] for a finished command.
+fn one_line_exit_2(out: &std::process::Output, what: &str) {
+    assert_one_line_exit_2(
+        out.status.code(),
+        &String::from_utf8_lossy(&out.stderr),
+        what,
+    );
 }
 
 /// Runs `config` at a high speed; returns the exit code and the summary.
@@ -235,10 +243,7 @@ fn bad_input_is_one_line_and_exit_2() {
     let missing = run.file("missing.toml");
     run.start(&[missing.to_str().unwrap()], &[]);
     let status = run.wait();
-    let stderr = run.log();
-    assert_eq!(status.code(), Some(2), "{stderr}");
-    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
-    assert!(!stderr.contains("panicked"));
+    assert_one_line_exit_2(status.code(), &run.log(), "missing.toml");
 
     let out = Command::new(FLEET_ROBOT)
         .args(["--run", "bad/name", "--id", "1"])
