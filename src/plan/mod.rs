@@ -28,7 +28,10 @@ pub use prioritized::{
     reservations_for, reserve_outcome, rpp_avoid, Instance, OrderOutcome, Round, Solution,
     DEFAULT_PROMOTIONS,
 };
-pub use reservations::{Interval, ReservationTable, FOREVER};
+pub use reservations::{
+    clear_table, reserve_path_in, reserve_static_in, CellSlot, Interval, ReservationTable,
+    TableFull, TableMeta, TableParts, TableStore, TableView, FOREVER,
+};
 pub use sipp::{sipp, sipp_with, SippScratch};
 
 /// How far apart two robots must stay.
@@ -109,7 +112,7 @@ impl Default for PlanSettings {
 #[derive(Clone, Copy)]
 pub struct SearchProblem<'a> {
     pub grid: &'a Grid,
-    pub table: &'a ReservationTable,
+    pub table: TableView<'a>,
     pub start: CellIndex,
     pub goal: CellIndex,
     /// Distances to `goal`: the heuristic.

@@ -14,7 +14,8 @@ use crate::map::{CellIndex, Grid, Task};
 
 use super::rng::SplitMix64;
 use super::{
-    search, PlanSettings, ReservationTable, SearchOutcome, SearchProblem, Separation, Workspace,
+    search, PlanSettings, ReservationTable, SearchOutcome, SearchProblem, Separation, TableView,
+    Workspace,
 };
 
 /// A planning problem: the map, the robots' tasks, and what else moves or stands in the way.
@@ -193,10 +194,10 @@ pub fn rpp_avoid(
 
 /// Plans one robot against `table`. With the RPP rule, a robot that finds no path while
 /// avoiding `avoid` is planned again without it.
-pub fn plan_robot(
+pub fn plan_robot<'t>(
     instance: &Instance,
     settings: &PlanSettings,
-    table: &ReservationTable,
+    table: impl Into<TableView<'t>>,
     avoid: Option<&[bool]>,
     robot: usize,
     workspace: &mut Workspace,
@@ -206,7 +207,7 @@ pub fn plan_robot(
     let distance = workspace.distances.get(grid, grid.index(task.goal));
     let mut problem = SearchProblem {
         grid,
-        table,
+        table: table.into(),
         start: grid.index(task.start),
         goal: grid.index(task.goal),
         distance: &distance,
@@ -228,15 +229,16 @@ pub fn plan_robot(
 /// new table still admits it, otherwise it searches ([`plan_robot`]). A repair round changes
 /// the paths of a few robots; most robots below them still fit around the new paths, and
 /// checking a path costs its length where a search costs thousands of expansions.
-pub fn replan_robot(
+pub fn replan_robot<'t>(
     instance: &Instance,
     settings: &PlanSettings,
-    table: &ReservationTable,
+    table: impl Into<TableView<'t>>,
     avoid: Option<&[bool]>,
     robot: usize,
     previous: Option<&[CellIndex]>,
     workspace: &mut Workspace,
 ) -> SearchOutcome {
+    let table = table.into();
     match previous {
         Some(path) if table.admits(path) => SearchOutcome {
             path: Some(path.to_vec()),

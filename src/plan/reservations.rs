@@ -10,8 +10,14 @@
 //! A path reserves its last cell for ever (goal persistence): a robot that has arrived stays,
 //! so nobody below it may cross that cell after its arrival, and a lower robot may only finish
 //! on a cell whose last safe interval is unbounded.
+//!
+//! The table is flat and position-independent: one [`CellSlot`] per cell with room for a few
+//! intervals and moves inline, and two arenas for the cells that need more, found by index.
+//! So the same bytes can live in a process's heap ([`ReservationTable`]) or in a shared-memory
+//! sample that many processes read in place ([`TableView`] over borrowed slices, written through
+//! a [`TableStore`]): the runtime keeps one table for the whole fleet instead of one per robot.
 
-use smallvec::SmallVec;
+use bytemuck::{Pod, Zeroable};
 
 use crate::map::{CellIndex, Grid};
 
@@ -22,7 +28,8 @@ pub const FOREVER: u32 = u32::MAX;
 
 /// A maximal run of steps `start..=end` at which a cell is free. `end == FOREVER` means the
 /// cell stays free from `start` on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Pod, Zeroable)]
+#[repr(C)]
 pub struct Interval {
     pub start: u32,
     pub end: u32,
@@ -38,58 +45,187 @@ impl Interval {
     }
 }
 
-const ALWAYS_FREE: [Interval; 1] = [Interval {
+const ALWAYS_FREE: Interval = Interval {
     start: 0,
     end: FOREVER,
-}];
+};
 
-/// Reservations of higher-priority robots, queried by one lower robot's search.
-#[derive(Debug, Clone)]
-pub struct ReservationTable {
-    separation: Separation,
-    width: u32,
-    height: u32,
-    free: Vec<bool>,
-    /// Per cell, its safe intervals and the moves that leave it, in one slot of one cache line
-    /// per cell (see [`CellSlot`]): reserving a path visits cells all over the map, and a
-    /// robot process reserves the path of every robot above it, on cold caches.
-    cells: Vec<CellSlot>,
-    /// Whether any move is reserved at all (seed separation reserves none).
-    any_move: bool,
-    /// From this step on nothing in the table changes any more.
-    settled_from: u32,
+/// Intervals and moves a cell keeps in its own slot before it spills to an arena.
+const INLINE: usize = 4;
+/// The smallest run a spilled list gets in its arena.
+const FIRST_SPILL: usize = 8;
+/// The low bits of a [`CellSlot`] length word hold the length; the high bits the base-2
+/// logarithm of the arena run's capacity (0 while the list is inline).
+const LEN_BITS: u32 = 27;
+const LEN_MASK: u32 = (1 << LEN_BITS) - 1;
+
+/// One cell of a table: its safe intervals and the moves that leave it, inline up to
+/// [`INLINE`] each, otherwise in a run of an arena found by index. One cache line: reserving a
+/// path visits cells all over the map, on cold caches. Measured (`cargo bench --bench
+/// reservations`, 128 warehouse paths into one table): two of each inline, 3.4 us per path;
+/// three intervals and four moves, 2.9 us; four and four, 2.3 us; six and four, no faster.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Pod, Zeroable)]
+#[repr(C, align(64))]
+pub struct CellSlot {
+    /// Length and capacity exponent of the interval list (see [`LEN_BITS`]).
+    interval_len: u32,
+    departure_len: u32,
+    /// Where a spilled list starts in its arena.
+    interval_at: u32,
+    departure_at: u32,
+    intervals: [Interval; INLINE],
+    /// Moves that leave the cell, by [`departure`]; a robot at most per step.
+    departures: [u32; INLINE],
 }
 
-impl ReservationTable {
+impl CellSlot {
+    /// A cell nobody has reserved: free at every step.
+    pub const FREE: CellSlot = CellSlot {
+        interval_len: 1,
+        departure_len: 0,
+        interval_at: 0,
+        departure_at: 0,
+        intervals: [ALWAYS_FREE, ALWAYS_FREE, ALWAYS_FREE, ALWAYS_FREE],
+        departures: [0; INLINE],
+    };
+}
+
+fn list_len(word: u32) -> usize {
+    (word & LEN_MASK) as usize
+}
+
+/// The capacity of a list with length word `word`: [`INLINE`], or its arena run's.
+fn list_cap(word: u32) -> usize {
+    match word >> LEN_BITS {
+        0 => INLINE,
+        log2 => 1 << log2,
+    }
+}
+
+fn is_spilled(word: u32) -> bool {
+    word >> LEN_BITS != 0
+}
+
+fn len_word(len: usize, cap_log2: u32) -> u32 {
+    (len as u32 & LEN_MASK) | (cap_log2 << LEN_BITS)
+}
+
+/// What a table is besides its cells: the map's size, the separation rule, and how much of
+/// each arena is in use. Plain data, so that it can travel with the cells in shared memory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Pod, Zeroable)]
+#[repr(C)]
+pub struct TableMeta {
+    pub width: u32,
+    pub height: u32,
+    /// 0: vertex-edge, 1: seed (see [`Separation`]).
+    pub separation: u32,
+    /// Whether any move is reserved at all (seed separation reserves none).
+    pub any_move: u32,
+    /// From this step on nothing in the table changes any more.
+    pub settled_from: u32,
+    pub intervals_used: u32,
+    pub departures_used: u32,
+    pub _reserved: u32,
+}
+
+impl TableMeta {
     pub fn new(grid: &Grid, separation: Separation) -> Self {
-        let free = (0..grid.len() as u32)
-            .map(|i| grid.is_free_index(i))
-            .collect();
         Self {
-            separation,
             width: grid.width(),
             height: grid.height(),
-            free,
-            cells: vec![CellSlot::default(); grid.len()],
-            any_move: false,
+            separation: match separation {
+                Separation::VertexEdge => 0,
+                Separation::Seed => 1,
+            },
+            any_move: 0,
             settled_from: 0,
+            intervals_used: 0,
+            departures_used: 0,
+            _reserved: 0,
         }
     }
 
     pub fn separation(&self) -> Separation {
-        self.separation
+        if self.separation == 1 {
+            Separation::Seed
+        } else {
+            Separation::VertexEdge
+        }
+    }
+
+    pub fn cells(&self) -> usize {
+        self.width as usize * self.height as usize
+    }
+}
+
+/// A reservation table's cells, borrowed: what a search reads. Built from a
+/// [`ReservationTable`] ([`ReservationTable::view`]) or from slices another process wrote
+/// ([`TableView::from_parts`]); a view of inconsistent slices answers "never free" for the
+/// cells it cannot read, and never panics.
+#[derive(Debug, Clone, Copy)]
+pub struct TableView<'a> {
+    meta: TableMeta,
+    slots: &'a [CellSlot],
+    intervals: &'a [Interval],
+    departures: &'a [u32],
+}
+
+impl<'a> TableView<'a> {
+    /// A view of a table whose parts lie in `slots` (one per cell) and the two arenas.
+    pub fn from_parts(
+        meta: TableMeta,
+        slots: &'a [CellSlot],
+        intervals: &'a [Interval],
+        departures: &'a [u32],
+    ) -> Self {
+        Self {
+            meta,
+            slots,
+            intervals,
+            departures,
+        }
+    }
+
+    pub fn meta(&self) -> TableMeta {
+        self.meta
+    }
+
+    pub fn separation(&self) -> Separation {
+        self.meta.separation()
     }
 
     /// The step from which the table is constant: a search state at a later step is
     /// equivalent to the same cell at this step.
     pub fn settled_from(&self) -> u32 {
-        self.settled_from
+        self.meta.settled_from
     }
 
     /// The safe intervals of a cell, sorted. Empty when the cell is never free.
     #[inline]
-    pub fn intervals(&self, cell: CellIndex) -> &[Interval] {
-        &self.cells[cell as usize].intervals
+    pub fn intervals(&self, cell: CellIndex) -> &'a [Interval] {
+        let Some(slot) = self.slots.get(cell as usize) else {
+            return &[];
+        };
+        let len = list_len(slot.interval_len);
+        if is_spilled(slot.interval_len) {
+            let at = slot.interval_at as usize;
+            self.intervals.get(at..at + len).unwrap_or(&[])
+        } else {
+            &slot.intervals[..len.min(INLINE)]
+        }
+    }
+
+    fn departures(&self, cell: CellIndex) -> &'a [u32] {
+        let Some(slot) = self.slots.get(cell as usize) else {
+            return &[];
+        };
+        let len = list_len(slot.departure_len);
+        if is_spilled(slot.departure_len) {
+            let at = slot.departure_at as usize;
+            self.departures.get(at..at + len).unwrap_or(&[])
+        } else {
+            &slot.departures[..len.min(INLINE)]
+        }
     }
 
     /// The safe interval of `cell` that contains step `t`, if the cell is free then.
@@ -111,10 +247,10 @@ impl ReservationTable {
     #[inline]
     pub fn is_swap_blocked(&self, from: CellIndex, to: CellIndex, t: u32) -> bool {
         from != to
-            && self.any_move
-            && self.cells[to as usize]
-                .departures
-                .contains(&departure(direction(self.width, to, from), t))
+            && self.meta.any_move != 0
+            && self
+                .departures(to)
+                .contains(&departure(direction(self.meta.width, to, from), t))
     }
 
     /// Whether a robot could follow `path` (one cell per step from step 0) and then stay on
@@ -138,125 +274,284 @@ impl ReservationTable {
                 .interval_at(last, (path.len() - 1) as u32)
                 .is_some_and(|(_, iv)| iv.is_unbounded())
     }
+}
 
-    /// Reserves a path for its robot: its cell at every step from 0, its moves, and its last
-    /// cell for ever after.
-    pub fn reserve_path(&mut self, path: &[CellIndex]) {
-        let Some((&last, _)) = path.split_last() else {
-            return;
-        };
-        if self.separation == Separation::Seed {
-            for (t, &cell) in path.iter().enumerate() {
-                self.occupy(cell, t as u32);
-            }
-        } else {
-            // One visit per step to the slot of the cell the robot stands on: the step's
-            // interval split and the move that leaves the cell go into the same slot, and a
-            // path's cells are free (validated), so the wall map is not consulted. A robot
-            // process reserves every path above its own, so this loop is most of what a
-            // planning hop costs beyond the search.
-            let width = self.width;
-            for (t, pair) in path.windows(2).enumerate() {
-                let (from, to) = (pair[0], pair[1]);
-                let slot = &mut self.cells[from as usize];
-                block_at(&mut slot.intervals, t as u32);
-                if from != to {
-                    slot.departures
-                        .push(departure(direction(width, from, to), t as u32));
-                    self.any_move = true;
-                }
-            }
-            self.settled_from = self.settled_from.max(path.len() as u32);
+/// A table's arena has no room for what a reservation needs (only a store of fixed size,
+/// such as a shared-memory sample, runs full; the caller then writes into a larger one).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("the reservation table's arenas are full ({intervals} intervals, {departures} moves)")]
+pub struct TableFull {
+    pub intervals: usize,
+    pub departures: usize,
+}
+
+/// A table's parts, borrowed for writing.
+pub struct TableParts<'a> {
+    pub meta: &'a mut TableMeta,
+    pub slots: &'a mut [CellSlot],
+    pub intervals: &'a mut [Interval],
+    pub departures: &'a mut [u32],
+}
+
+/// Where a table's parts are kept, for writing: a heap table grows its arenas, a table in a
+/// shared-memory sample has the room it was given.
+pub trait TableStore {
+    fn parts(&mut self) -> TableParts<'_>;
+    /// Makes each arena hold at least `intervals` and `departures` entries; false when it
+    /// cannot.
+    fn make_room(&mut self, intervals: usize, departures: usize) -> bool;
+}
+
+/// Resets a store to a table of `meta`'s map with nothing reserved.
+pub fn clear_table<S: TableStore + ?Sized>(store: &mut S, meta: TableMeta) {
+    let parts = store.parts();
+    *parts.meta = meta;
+    parts.slots.fill(CellSlot::FREE);
+}
+
+/// Reserves a path for its robot in `store`: its cell at every step from 0, its moves, and its
+/// last cell for ever after. `free` is the map's free cells (seed separation keeps robots off
+/// their neighbours, which only free cells take). On [`TableFull`] the table holds part of
+/// the path and must be written again into a larger store.
+pub fn reserve_path_in<S: TableStore + ?Sized>(
+    store: &mut S,
+    free: &[bool],
+    path: &[CellIndex],
+) -> Result<(), TableFull> {
+    let Some((&last, _)) = path.split_last() else {
+        return Ok(());
+    };
+    let meta = *store.parts().meta;
+    if meta.separation() == Separation::Seed {
+        for (t, &cell) in path.iter().enumerate() {
+            occupy(store, free, cell, t as u32)?;
         }
-        self.occupy_from(last, (path.len() - 1) as u32);
-    }
-
-    /// Reserves a cell at every step: a robot that does not move, or a frozen body.
-    pub fn reserve_static(&mut self, cell: CellIndex) {
-        self.occupy_from(cell, 0);
-    }
-
-    /// The cells a robot standing on `cell` at step `t` keeps others out of: the cell, and in
-    /// seed separation after step 0 its four neighbours (`None` where there is none).
-    fn footprint(&self, cell: CellIndex, t: u32) -> [Option<CellIndex>; 5] {
-        // Seed separation keeps others at Manhattan distance 2 or more, so a robot also claims
-        // its four neighbours; at step 0 the robots stand where the scenario put them and
-        // nobody can be asked to keep a distance.
-        let spread = self.separation == Separation::Seed && t > 0;
-        let (x, y, w) = (cell % self.width, cell / self.width, self.width);
-        [
-            Some(cell),
-            (spread && y > 0).then(|| cell - w),
-            (spread && y + 1 < self.height).then(|| cell + w),
-            (spread && x > 0).then(|| cell - 1),
-            (spread && x + 1 < self.width).then(|| cell + 1),
-        ]
-    }
-
-    fn occupy(&mut self, cell: CellIndex, t: u32) {
-        for c in self.footprint(cell, t).into_iter().flatten() {
-            if self.free[c as usize] {
-                block_at(self.list_mut(c), t);
-            }
-        }
-        self.settled_from = self.settled_from.max(t.saturating_add(1));
-    }
-
-    fn occupy_from(&mut self, cell: CellIndex, t: u32) {
-        // A robot parked from step 0 still claims its seed neighbourhood from step 1 on.
-        for c in self.footprint(cell, t.max(1)).into_iter().flatten() {
-            if self.free[c as usize] {
-                let from = if c == cell { t } else { t.max(1) };
-                self.block_from(c, from);
+    } else {
+        // One visit per step to the slot of the cell the robot stands on: the step's
+        // interval split and the move that leaves the cell go into the same slot, and a
+        // path's cells are free (validated), so the wall map is not consulted.
+        for (t, pair) in path.windows(2).enumerate() {
+            let (from, to) = (pair[0], pair[1]);
+            block_at(store, from, t as u32)?;
+            if from != to {
+                push_departure(
+                    store,
+                    from,
+                    departure(direction(meta.width, from, to), t as u32),
+                )?;
+                store.parts().meta.any_move = 1;
             }
         }
-        self.settled_from = self.settled_from.max(t.max(1));
+        let m = store.parts().meta;
+        m.settled_from = m.settled_from.max(path.len() as u32);
     }
+    occupy_from(store, free, last, (path.len() - 1) as u32);
+    Ok(())
+}
 
-    fn list_mut(&mut self, cell: CellIndex) -> &mut SmallVec<[Interval; 4]> {
-        &mut self.cells[cell as usize].intervals
-    }
+/// Reserves a cell at every step in `store`: a robot that does not move, or a frozen body.
+/// Never needs room in the arenas.
+pub fn reserve_static_in<S: TableStore + ?Sized>(store: &mut S, free: &[bool], cell: CellIndex) {
+    occupy_from(store, free, cell, 0);
+}
 
-    /// Removes every step from `t` on from the cell's safe intervals.
-    fn block_from(&mut self, cell: CellIndex, t: u32) {
-        let list = self.list_mut(cell);
-        let i = list.partition_point(|iv| iv.end < t);
-        list.truncate(i + 1);
-        if let Some(iv) = list.get_mut(i) {
-            if iv.start >= t {
-                list.truncate(i);
-            } else {
-                iv.end = t - 1;
-            }
+/// The cells a robot standing on `cell` at step `t` keeps others out of: the cell, and in
+/// seed separation after step 0 its four neighbours (`None` where there is none).
+fn footprint(meta: &TableMeta, cell: CellIndex, t: u32) -> [Option<CellIndex>; 5] {
+    // Seed separation keeps others at Manhattan distance 2 or more, so a robot also claims
+    // its four neighbours; at step 0 the robots stand where the scenario put them and
+    // nobody can be asked to keep a distance.
+    let spread = meta.separation() == Separation::Seed && t > 0;
+    let (x, y, w) = (cell % meta.width, cell / meta.width, meta.width);
+    [
+        Some(cell),
+        (spread && y > 0).then(|| cell - w),
+        (spread && y + 1 < meta.height).then(|| cell + w),
+        (spread && x > 0).then(|| cell - 1),
+        (spread && x + 1 < meta.width).then(|| cell + 1),
+    ]
+}
+
+fn is_free_cell(free: &[bool], cell: CellIndex) -> bool {
+    free.get(cell as usize).copied().unwrap_or(false)
+}
+
+fn occupy<S: TableStore + ?Sized>(
+    store: &mut S,
+    free: &[bool],
+    cell: CellIndex,
+    t: u32,
+) -> Result<(), TableFull> {
+    let meta = *store.parts().meta;
+    for c in footprint(&meta, cell, t).into_iter().flatten() {
+        if is_free_cell(free, c) {
+            block_at(store, c, t)?;
         }
+    }
+    let m = store.parts().meta;
+    m.settled_from = m.settled_from.max(t.saturating_add(1));
+    Ok(())
+}
+
+fn occupy_from<S: TableStore + ?Sized>(store: &mut S, free: &[bool], cell: CellIndex, t: u32) {
+    let meta = *store.parts().meta;
+    // A robot parked from step 0 still claims its seed neighbourhood from step 1 on.
+    for c in footprint(&meta, cell, t.max(1)).into_iter().flatten() {
+        if is_free_cell(free, c) {
+            let from = if c == cell { t } else { t.max(1) };
+            block_from(store.parts(), c, from);
+        }
+    }
+    let m = store.parts().meta;
+    m.settled_from = m.settled_from.max(t.max(1));
+}
+
+/// A list's storage at full capacity: the slot's inline array, or its arena run (empty when
+/// the run lies outside the arena, which only a corrupted store has).
+fn run_mut<'s, T>(inline: &'s mut [T], arena: &'s mut [T], word: u32, at: u32) -> &'s mut [T] {
+    if is_spilled(word) {
+        let at = at as usize;
+        arena.get_mut(at..at + list_cap(word)).unwrap_or(&mut [])
+    } else {
+        inline
     }
 }
 
 /// Removes step `t` from a cell's safe intervals.
-fn block_at(list: &mut SmallVec<[Interval; 4]>, t: u32) {
-    let i = list.partition_point(|iv| iv.end < t);
-    let Some(iv) = list.get(i).copied().filter(|iv| iv.start <= t) else {
-        return; // already blocked
+fn block_at<S: TableStore + ?Sized>(
+    store: &mut S,
+    cell: CellIndex,
+    t: u32,
+) -> Result<(), TableFull> {
+    let p = store.parts();
+    let Some(slot) = p.slots.get_mut(cell as usize) else {
+        return Ok(());
     };
-    let before = (iv.start < t).then(|| Interval {
-        start: iv.start,
-        end: t - 1,
-    });
-    let after = (t < iv.end).then(|| Interval {
-        start: t + 1,
-        end: iv.end,
-    });
-    match (before, after) {
-        (Some(b), Some(a)) => {
-            list[i] = b;
-            list.insert(i + 1, a);
+    let word = slot.interval_len;
+    let len = list_len(word);
+    let list = run_mut(&mut slot.intervals, p.intervals, word, slot.interval_at);
+    let len = len.min(list.len());
+    let i = list[..len].partition_point(|iv| iv.end < t);
+    let Some(iv) = list[..len].get(i).copied().filter(|iv| iv.start <= t) else {
+        return Ok(()); // already blocked
+    };
+    match (iv.start < t, t < iv.end) {
+        (true, true) if len < list.len() => {
+            list.copy_within(i + 1..len, i + 2);
+            list[i].end = t - 1;
+            list[i + 1] = Interval {
+                start: t + 1,
+                end: iv.end,
+            };
+            slot.interval_len = len_word(len + 1, word >> LEN_BITS);
         }
-        (Some(b), None) => list[i] = b,
-        (None, Some(a)) => list[i] = a,
-        (None, None) => {
-            list.remove(i);
+        (true, true) => {
+            // No room for the split: move the list to a larger run and split there.
+            grow_intervals(store, cell, len + 1)?;
+            return block_at(store, cell, t);
+        }
+        (true, false) => list[i].end = t - 1,
+        (false, true) => list[i].start = t + 1,
+        (false, false) => {
+            list.copy_within(i + 1..len, i);
+            slot.interval_len = len_word(len - 1, word >> LEN_BITS);
         }
     }
+    Ok(())
+}
+
+/// Removes every step from `t` on from the cell's safe intervals (never needs more room).
+fn block_from(p: TableParts<'_>, cell: CellIndex, t: u32) {
+    let Some(slot) = p.slots.get_mut(cell as usize) else {
+        return;
+    };
+    let word = slot.interval_len;
+    let list = run_mut(&mut slot.intervals, p.intervals, word, slot.interval_at);
+    let len = list_len(word).min(list.len());
+    let i = list[..len].partition_point(|iv| iv.end < t);
+    let kept = match list[..len].get_mut(i) {
+        Some(iv) if iv.start < t => {
+            iv.end = t - 1;
+            i + 1
+        }
+        _ => i,
+    };
+    slot.interval_len = len_word(kept, word >> LEN_BITS);
+}
+
+/// The capacity a list that must hold `len` entries moves to.
+fn spill_capacity(len: usize) -> usize {
+    len.next_power_of_two().max(FIRST_SPILL)
+}
+
+/// Moves `cell`'s intervals to a fresh arena run that holds at least `len`.
+fn grow_intervals<S: TableStore + ?Sized>(
+    store: &mut S,
+    cell: CellIndex,
+    len: usize,
+) -> Result<(), TableFull> {
+    let meta = *store.parts().meta;
+    let (at, cap) = (meta.intervals_used as usize, spill_capacity(len));
+    if !store.make_room(at + cap, meta.departures_used as usize) {
+        return Err(TableFull {
+            intervals: at + cap,
+            departures: meta.departures_used as usize,
+        });
+    }
+    let p = store.parts();
+    let slot = &mut p.slots[cell as usize];
+    let n = list_len(slot.interval_len);
+    if is_spilled(slot.interval_len) {
+        let from = slot.interval_at as usize;
+        p.intervals.copy_within(from..from + n, at);
+    } else {
+        p.intervals[at..at + n].copy_from_slice(&slot.intervals[..n]);
+    }
+    slot.interval_at = at as u32;
+    slot.interval_len = len_word(n, cap.trailing_zeros());
+    p.meta.intervals_used = (at + cap) as u32;
+    Ok(())
+}
+
+/// Adds a reserved move to the moves that leave `cell`.
+fn push_departure<S: TableStore + ?Sized>(
+    store: &mut S,
+    cell: CellIndex,
+    move_: u32,
+) -> Result<(), TableFull> {
+    let p = store.parts();
+    let Some(slot) = p.slots.get_mut(cell as usize) else {
+        return Ok(());
+    };
+    let word = slot.departure_len;
+    let len = list_len(word);
+    let list = run_mut(&mut slot.departures, p.departures, word, slot.departure_at);
+    if len < list.len() {
+        list[len] = move_;
+        slot.departure_len = len_word(len + 1, word >> LEN_BITS);
+        return Ok(());
+    }
+    let meta = *p.meta;
+    let (at, cap) = (meta.departures_used as usize, spill_capacity(len + 1));
+    if !store.make_room(meta.intervals_used as usize, at + cap) {
+        return Err(TableFull {
+            intervals: meta.intervals_used as usize,
+            departures: at + cap,
+        });
+    }
+    let p = store.parts();
+    let slot = &mut p.slots[cell as usize];
+    if is_spilled(slot.departure_len) {
+        let from = slot.departure_at as usize;
+        p.departures.copy_within(from..from + len, at);
+    } else {
+        p.departures[at..at + len].copy_from_slice(&slot.departures[..len]);
+    }
+    p.departures[at + len] = move_;
+    slot.departure_at = at as u32;
+    slot.departure_len = len_word(len + 1, cap.trailing_zeros());
+    p.meta.departures_used = (at + cap) as u32;
+    Ok(())
 }
 
 /// The direction of a move between neighbours `from → to` on a map `width` cells wide:
@@ -278,25 +573,116 @@ fn departure(direction: u32, t: u32) -> u32 {
     (t << 2) | direction
 }
 
-/// One cell of a [`ReservationTable`]: up to four safe intervals and four departing moves
-/// inline, 64 bytes. Measured (`cargo bench --bench reservations`, 128 warehouse paths into
-/// one table): two of each inline, 3.4 us per path; three intervals and four moves, 2.9 us;
-/// four and four, 2.3 us; six and four, no faster. Busy cells of a dense instance spill to
-/// the heap, which costs an allocation and a second cache miss.
+/// Reservations of higher-priority robots, queried by one lower robot's search: a table in
+/// this process's memory, whose arenas grow as needed.
 #[derive(Debug, Clone)]
-#[repr(align(64))]
-struct CellSlot {
-    intervals: SmallVec<[Interval; 4]>,
-    /// Moves that leave the cell, by [`departure`]; a robot at most per step.
-    departures: SmallVec<[u32; 4]>,
+pub struct ReservationTable {
+    free: Vec<bool>,
+    meta: TableMeta,
+    slots: Vec<CellSlot>,
+    intervals: Vec<Interval>,
+    departures: Vec<u32>,
 }
 
-impl Default for CellSlot {
-    fn default() -> Self {
-        Self {
-            intervals: SmallVec::from_slice(&ALWAYS_FREE),
-            departures: SmallVec::new(),
+impl TableStore for ReservationTable {
+    fn parts(&mut self) -> TableParts<'_> {
+        TableParts {
+            meta: &mut self.meta,
+            slots: &mut self.slots,
+            intervals: &mut self.intervals,
+            departures: &mut self.departures,
         }
+    }
+
+    fn make_room(&mut self, intervals: usize, departures: usize) -> bool {
+        if self.intervals.len() < intervals {
+            let grown = intervals.max(2 * self.intervals.len());
+            self.intervals.resize(grown, ALWAYS_FREE);
+        }
+        if self.departures.len() < departures {
+            let grown = departures.max(2 * self.departures.len());
+            self.departures.resize(grown, 0);
+        }
+        true
+    }
+}
+
+impl ReservationTable {
+    pub fn new(grid: &Grid, separation: Separation) -> Self {
+        let free = (0..grid.len() as u32)
+            .map(|i| grid.is_free_index(i))
+            .collect();
+        Self {
+            free,
+            meta: TableMeta::new(grid, separation),
+            slots: vec![CellSlot::FREE; grid.len()],
+            intervals: Vec::new(),
+            departures: Vec::new(),
+        }
+    }
+
+    /// The table for a search to read.
+    pub fn view(&self) -> TableView<'_> {
+        TableView::from_parts(self.meta, &self.slots, &self.intervals, &self.departures)
+    }
+
+    pub fn separation(&self) -> Separation {
+        self.meta.separation()
+    }
+
+    /// See [`TableView::settled_from`].
+    pub fn settled_from(&self) -> u32 {
+        self.meta.settled_from
+    }
+
+    /// See [`TableView::intervals`].
+    #[inline]
+    pub fn intervals(&self, cell: CellIndex) -> &[Interval] {
+        self.view().intervals(cell)
+    }
+
+    /// See [`TableView::interval_at`].
+    pub fn interval_at(&self, cell: CellIndex, t: u32) -> Option<(usize, Interval)> {
+        self.view().interval_at(cell, t)
+    }
+
+    /// See [`TableView::is_free`].
+    #[inline]
+    pub fn is_free(&self, cell: CellIndex, t: u32) -> bool {
+        self.view().is_free(cell, t)
+    }
+
+    /// See [`TableView::is_swap_blocked`].
+    #[inline]
+    pub fn is_swap_blocked(&self, from: CellIndex, to: CellIndex, t: u32) -> bool {
+        self.view().is_swap_blocked(from, to, t)
+    }
+
+    /// See [`TableView::admits`].
+    pub fn admits(&self, path: &[CellIndex]) -> bool {
+        self.view().admits(path)
+    }
+
+    /// Reserves a path for its robot: its cell at every step from 0, its moves, and its last
+    /// cell for ever after.
+    pub fn reserve_path(&mut self, path: &[CellIndex]) {
+        let free = std::mem::take(&mut self.free);
+        // A heap table grows its arenas: it is never full.
+        let _ = reserve_path_in(self, &free, path);
+        self.free = free;
+    }
+
+    /// Reserves a cell at every step: a robot that does not move, or a frozen body.
+    pub fn reserve_static(&mut self, cell: CellIndex) {
+        let free = std::mem::take(&mut self.free);
+        reserve_static_in(self, &free, cell);
+        self.free = free;
+    }
+}
+
+impl<'a> From<&'a ReservationTable> for TableView<'a> {
+    fn from(table: &'a ReservationTable) -> Self {
+        table.view()
     }
 }
 
@@ -362,6 +748,7 @@ mod tests {
     #[test]
     fn a_cell_slot_is_one_cache_line() {
         assert_eq!(std::mem::size_of::<CellSlot>(), 64);
+        assert_eq!(std::mem::align_of::<CellSlot>(), 64);
     }
 
     #[test]
@@ -374,5 +761,166 @@ mod tests {
         assert!(!table.is_free(3, 7));
         assert!(table.is_free(0, 7));
         assert!(!table.is_swap_blocked(2, 1, 0));
+    }
+
+    /// The rule written out directly: a cell is free at `t` unless a path stands on it then
+    /// or has parked on it before; a move is blocked by the opposite move in the same step.
+    fn free_by_scanning(paths: &[Vec<CellIndex>], cell: CellIndex, t: u32) -> bool {
+        paths.iter().all(|p| {
+            let at = |s: usize| p[s.min(p.len() - 1)];
+            at(t as usize) != cell
+        })
+    }
+
+    fn swap_by_scanning(paths: &[Vec<CellIndex>], from: CellIndex, to: CellIndex, t: u32) -> bool {
+        from != to
+            && paths.iter().any(|p| {
+                let t = t as usize;
+                t + 1 < p.len() && p[t] == to && p[t + 1] == from
+            })
+    }
+
+    #[test]
+    fn lists_that_spill_to_the_arenas_answer_as_the_rule_says() {
+        // Many robots crossing a 3 x 3 grid at many steps: cells get far more than the
+        // inline intervals and moves, and spill (and move within) the arenas.
+        let grid = Grid::from_free(3, 3, vec![true; 9]);
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = |n: u64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % n
+        };
+        let mut paths: Vec<Vec<CellIndex>> = Vec::new();
+        let mut table = ReservationTable::new(&grid, Separation::VertexEdge);
+        for _ in 0..12 {
+            let len = 60 + next(60) as usize;
+            let mut cell = next(9) as CellIndex;
+            let path: Vec<CellIndex> = (0..len)
+                .map(|_| {
+                    let (x, y) = (cell % 3, cell / 3);
+                    cell = match next(5) {
+                        0 if x > 0 => cell - 1,
+                        1 if x < 2 => cell + 1,
+                        2 if y > 0 => cell - 3,
+                        3 if y < 2 => cell + 3,
+                        _ => cell,
+                    };
+                    cell
+                })
+                .collect();
+            // Walks may meet: reservations are sets, so the table's answer for a cell is the
+            // union of the walks' visits, which is what the scan computes.
+            table.reserve_path(&path);
+            paths.push(path);
+        }
+        assert!(
+            (0..9).any(|c| table.intervals(c).len() > INLINE),
+            "some cell's intervals spilled"
+        );
+        assert!(
+            (0..9).any(|c| table.view().departures(c).len() > INLINE),
+            "some cell's moves spilled"
+        );
+        for cell in 0..9 {
+            for t in 0..130 {
+                assert_eq!(
+                    table.is_free(cell, t),
+                    free_by_scanning(&paths, cell, t),
+                    "cell {cell} step {t}"
+                );
+                for to in 0..9 {
+                    let neighbours = (cell as i32 - to as i32).abs() == 3
+                        || ((cell as i32 - to as i32).abs() == 1 && cell / 3 == to / 3);
+                    if neighbours {
+                        assert_eq!(
+                            table.is_swap_blocked(cell, to, t),
+                            swap_by_scanning(&paths, cell, to, t),
+                            "move {cell} -> {to} at {t}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// A store of fixed size, as a shared-memory sample is.
+    struct Fixed {
+        meta: TableMeta,
+        slots: Vec<CellSlot>,
+        intervals: Vec<Interval>,
+        departures: Vec<u32>,
+    }
+
+    impl TableStore for Fixed {
+        fn parts(&mut self) -> TableParts<'_> {
+            TableParts {
+                meta: &mut self.meta,
+                slots: &mut self.slots,
+                intervals: &mut self.intervals,
+                departures: &mut self.departures,
+            }
+        }
+        fn make_room(&mut self, intervals: usize, departures: usize) -> bool {
+            intervals <= self.intervals.len() && departures <= self.departures.len()
+        }
+    }
+
+    #[test]
+    fn a_fixed_store_says_when_it_is_full_and_a_view_of_it_reads_as_the_heap_table() {
+        let grid = line(6);
+        let paths: Vec<Vec<CellIndex>> = (0..6)
+            .map(|k| {
+                let mut p = vec![0; 2 * k];
+                p.extend([1, 2, 3, 4, 5]);
+                p.truncate(2 * k + 5);
+                p
+            })
+            .collect();
+        let mut heap = ReservationTable::new(&grid, Separation::VertexEdge);
+        let free = vec![true; 6];
+        let mut small = Fixed {
+            meta: TableMeta::new(&grid, Separation::VertexEdge),
+            slots: vec![CellSlot::zeroed(); 6],
+            intervals: vec![ALWAYS_FREE; 8],
+            departures: vec![0; 0],
+        };
+        clear_table(&mut small, TableMeta::new(&grid, Separation::VertexEdge));
+        let mut full = None;
+        for (k, p) in paths.iter().enumerate() {
+            if let Err(e) = reserve_path_in(&mut small, &free, p) {
+                full = Some((k, e));
+                break;
+            }
+            heap.reserve_path(p);
+        }
+        assert!(full.is_some(), "a store without room for spills runs full");
+        // With room, the fixed store's view is the heap table.
+        let mut roomy = Fixed {
+            meta: TableMeta::new(&grid, Separation::VertexEdge),
+            slots: vec![CellSlot::FREE; 6],
+            intervals: vec![ALWAYS_FREE; 256],
+            departures: vec![0; 256],
+        };
+        let mut heap = ReservationTable::new(&grid, Separation::VertexEdge);
+        for p in &paths {
+            reserve_path_in(&mut roomy, &free, p).unwrap();
+            heap.reserve_path(p);
+        }
+        let view = TableView::from_parts(
+            roomy.meta,
+            &roomy.slots,
+            &roomy.intervals,
+            &roomy.departures,
+        );
+        for c in 0..6 {
+            assert_eq!(view.intervals(c), heap.intervals(c), "cell {c}");
+        }
+        assert_eq!(view.settled_from(), heap.settled_from());
+        // A view of slices that do not fit together never panics: it says "never free".
+        let broken = TableView::from_parts(roomy.meta, &roomy.slots, &[], &[]);
+        assert!((0..6).all(|c| broken.intervals(c).len() <= INLINE));
+        assert!(broken.intervals(99).is_empty());
     }
 }

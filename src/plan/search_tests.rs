@@ -32,7 +32,7 @@ fn plan_both(
     let distance = DistanceTable::new(grid, goal_index);
     let problem = SearchProblem {
         grid,
-        table: &table,
+        table: table.view(),
         start: grid.index(Cell::new(start.0, start.1)),
         goal: goal_index,
         distance: &distance,

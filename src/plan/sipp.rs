@@ -160,7 +160,7 @@ impl SippScratch {
     fn compute_deadlines(
         &mut self,
         grid: &crate::map::Grid,
-        table: &super::ReservationTable,
+        table: super::TableView<'_>,
         goal: CellIndex,
         blocked: impl Fn(CellIndex) -> bool,
     ) {
