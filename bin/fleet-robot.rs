@@ -1,11 +1,11 @@
-//! `fleet-robot`: one robot of a run. Joins the run's bus, plans when the paths of every robot
-//! above it have arrived, publishes its own, and drives its body in `fleet-sim`.
+//! `fleet-robot`: one robot of a run. Joins the run's bus, plans when the simulator rings its
+//! turn (the schedule then holds the paths of every robot above it), publishes its path, and
+//! drives its body in `fleet-sim`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use fleet::cli::plan::PlanningArgs;
 use fleet::runtime::robot::{run, RobotOptions};
 
 #[derive(Parser)]
@@ -14,18 +14,19 @@ struct Args {
     /// The run's name: every process of one run is started with the same one.
     #[arg(long)]
     run: String,
+    /// Where the run folders are; default /tmp/fleet-runs.
+    #[arg(long, value_name = "DIR", env = "FLEET_RUN_DIR")]
+    run_dir: Option<PathBuf>,
     /// The scenario (.toml); without one, the embedded maze1.
     #[arg(long)]
     config: Option<PathBuf>,
     /// This robot's id (1-based, scenario order).
     #[arg(long)]
     id: usize,
-    /// Plan only once the simulator has heard every robot (for benchmarks that start all
-    /// robots first and time the planning chain from one moment).
-    #[arg(long)]
-    wait_for_sim: bool,
-    #[command(flatten)]
-    planning: PlanningArgs,
+    /// Fault injection for tests and drills: `ID:SECS` makes robot ID hold off its turn to
+    /// plan for SECS wall seconds after it starts (it is alive and heard, just slow).
+    #[arg(long, value_name = "ID:SECS", env = "FLEET_FAULT_DELAY_PLANNING", value_parser = fleet::cli::parse_robot_seconds)]
+    fault_hold_turn: Option<(usize, f64)>,
 }
 
 fn main() -> ExitCode {
@@ -36,15 +37,19 @@ fn main() -> ExitCode {
     };
     let options = RobotOptions {
         run: args.run,
+        run_dir: args.run_dir,
         config: args.config,
         id: args.id,
-        settings: args.planning.settings(),
-        wait_for_sim: args.wait_for_sim,
+        hold_turn: args
+            .fault_hold_turn
+            .filter(|(id, _)| *id == args.id)
+            .map(|(_, secs)| std::time::Duration::from_secs_f64(secs)),
     };
     match run(&options) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
-            fleet::eprint_line(&format!("fleet-robot {}: {e}", options.id));
+            let line = fleet::runtime::error_chain(&e);
+            fleet::eprint_line(&format!("fleet-robot {}: {line}", options.id));
             ExitCode::from(e.exit_code())
         }
     }

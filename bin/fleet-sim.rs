@@ -13,6 +13,9 @@ struct Args {
     /// The run's name: every process of one run is started with the same one.
     #[arg(long)]
     run: String,
+    /// Where the run folders are; default /tmp/fleet-runs.
+    #[arg(long, value_name = "DIR", env = "FLEET_RUN_DIR")]
+    run_dir: Option<PathBuf>,
     /// The scenario (.toml); without one, the embedded maze1.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -50,6 +53,10 @@ struct Args {
         default_value_t = 3.0
     )]
     rejoin_wait: f64,
+    /// How the fleet plans: the simulator hosts the schedule, built for these settings, and
+    /// every robot plans with them.
+    #[command(flatten)]
+    planning: fleet::cli::plan::PlanningArgs,
 }
 
 /// A number of seconds (above zero, or `zero_ok`), or exit 2 with one line.
@@ -77,6 +84,8 @@ fn main() -> ExitCode {
     };
     let options = SimOptions {
         run: args.run,
+        run_dir: args.run_dir,
+        settings: args.planning.settings(),
         config: args.config,
         speed: args.speed,
         trace: args.trace,
@@ -103,7 +112,7 @@ fn main() -> ExitCode {
             ExitCode::from(u8::from(!result.completed || result.collisions > 0))
         }
         Err(e) => {
-            fleet::eprint_line(&format!("fleet-sim: {e}"));
+            fleet::eprint_line(&format!("fleet-sim: {}", fleet::runtime::error_chain(&e)));
             ExitCode::from(e.exit_code())
         }
     }

@@ -308,7 +308,7 @@ fn a_rogue_publisher_is_rejected_by_every_receiver() {
         "jumps between steps",
         "cells but",
         "unknown phase",
-        "dropped a world sample from a second world publisher",
+        "a world sample from a second world publisher",
     ] {
         assert!(log.contains(expected), "no `{expected}` in the log:\n{log}");
     }

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use iceoryx2::config::Config;
 use iceoryx2::prelude::{FilePath, SemanticString};
 
-use super::BusError;
+use super::{cause_of, BusError};
 
 /// Where the run directories live unless `FLEET_RUN_DIR` says otherwise.
 pub const DEFAULT_RUN_BASE: &str = "/tmp/fleet-runs";
@@ -28,13 +28,11 @@ pub struct RunNamespace {
 }
 
 impl RunNamespace {
-    /// The namespace of the run called `name`, under `FLEET_RUN_DIR` (or [`DEFAULT_RUN_BASE`]).
-    /// Every process started with the same name and base computes the same namespace, so no
-    /// process has to be first. Names are 1 to 64 of `A-Z a-z 0-9 _ -`.
-    pub fn for_run(name: &str) -> Result<Self, BusError> {
-        let base = std::env::var_os("FLEET_RUN_DIR")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| PathBuf::from(DEFAULT_RUN_BASE));
+    /// The namespace of the run called `name`, under `base` (or [`DEFAULT_RUN_BASE`]). Every
+    /// process started with the same name and base computes the same namespace, so no process
+    /// has to be first. Names are 1 to 64 of `A-Z a-z 0-9 _ -`.
+    pub fn for_run(name: &str, base: Option<&Path>) -> Result<Self, BusError> {
+        let base = base.map_or_else(|| PathBuf::from(DEFAULT_RUN_BASE), Path::to_path_buf);
         Self::in_base(&base, name)
     }
 
@@ -79,18 +77,15 @@ impl RunNamespace {
         let path =
             FilePath::new(file.to_string_lossy().as_bytes()).map_err(|e| BusError::Config {
                 path: file.clone(),
-                reason: format!("{e:?}"),
+                source: cause_of(e),
             })?;
         let config =
             Config::setup_global_config_from_file(&path).map_err(|e| BusError::Config {
                 path: file.clone(),
-                reason: format!("{e:?}"),
+                source: cause_of(e),
             })?;
         if config.global.prefix.as_bytes() != self.prefix.as_bytes() {
-            return Err(BusError::Config {
-                path: file,
-                reason: "this process already uses another iceoryx2 config".to_string(),
-            });
+            return Err(BusError::ConfigInUse { path: file });
         }
         Ok(config.clone())
     }
@@ -103,13 +98,13 @@ impl RunNamespace {
             iceoryx2::prelude::FileName::new(self.prefix.as_bytes()).map_err(|e| {
                 BusError::Config {
                     path: self.config_file(),
-                    reason: format!("{e:?}"),
+                    source: cause_of(e),
                 }
             })?;
         let root = self.root_dir_string();
         let root = iceoryx2::prelude::Path::new(root.as_bytes()).map_err(|e| BusError::Config {
             path: self.config_file(),
-            reason: format!("{e:?}"),
+            source: cause_of(e),
         })?;
         config.global.set_root_path(&root);
         Ok(config)

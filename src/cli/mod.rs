@@ -48,6 +48,18 @@ impl CliError {
     }
 }
 
+/// A clap value parser for `ID:SECS` (a robot id and a non-negative number of seconds).
+pub fn parse_robot_seconds(text: &str) -> Result<(usize, f64), String> {
+    let bad = || format!("`{text}` is not ID:SECS (a robot id and a number of seconds)");
+    let (id, secs) = text.split_once(':').ok_or_else(bad)?;
+    let id: usize = id.trim().parse().map_err(|_| bad())?;
+    let secs: f64 = secs.trim().parse().map_err(|_| bad())?;
+    if !(secs.is_finite() && secs >= 0.0) {
+        return Err(bad());
+    }
+    Ok((id, secs))
+}
+
 /// Parses the process's arguments. A mistake in them is one line on standard error (what
 /// clap says, without its usage block) and exit 2; `--help` and `--version` print as usual.
 pub fn parse_args<T: clap::Parser>(program: &str) -> Result<T, std::process::ExitCode> {

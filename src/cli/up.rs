@@ -29,6 +29,10 @@ pub struct UpArgs {
     /// Name the run (its iceoryx2 namespace); default: a fresh unique name.
     #[arg(long)]
     pub run: Option<String>,
+    /// Where the run folders are (each run's iceoryx2 config and files); default
+    /// /tmp/fleet-runs.
+    #[arg(long, value_name = "DIR", env = "FLEET_RUN_DIR")]
+    pub run_dir: Option<PathBuf>,
     /// Give up after this many wall seconds.
     #[arg(
         long,
@@ -67,8 +71,9 @@ pub enum RestartArg {
     Never,
 }
 
-/// The planner flags in `fleet-robot`'s syntax.
-fn robot_args(p: &PlanningArgs) -> Result<Vec<String>, CliError> {
+/// The planner flags in `fleet-sim`'s syntax (the simulator hosts the schedule the robots
+/// plan against, and says in it how they plan).
+fn planning_args(p: &PlanningArgs) -> Result<Vec<String>, CliError> {
     if p.restarts > 0 {
         return Err(CliError::Usage(
             "fleet up plans one priority order; --restarts is for fleet plan".to_string(),
@@ -147,7 +152,8 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
         speed: args.speed,
         trace: args.trace.clone().or(render_trace.clone()),
         run: args.run.clone(),
-        robot_args: robot_args(&args.planning)?,
+        run_dir: args.run_dir.clone(),
+        planning_args: planning_args(&args.planning)?,
         timeout: Duration::from_secs_f64(args.timeout),
         progress: true,
         gate: args.timings.is_some(),

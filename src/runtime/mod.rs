@@ -1,9 +1,12 @@
 //! The runtime's processes: the loops of `fleet-robot` and `fleet-sim`, which wire the pure
-//! [`crate::robot::Agent`] and [`crate::sim::World`] to the [`crate::bus`]. Each loop sleeps
-//! in a WaitSet, drains and validates what arrived, steps its state machine, and sends what
-//! it decided. The binaries in bin/ only parse arguments and call [`robot::run`] or
-//! [`sim::run`].
+//! [`crate::robot::Agent`], [`crate::schedule::ScheduleHost`] and [`crate::sim::World`] to the
+//! [`crate::bus`]. Each loop sleeps in a WaitSet, drains and validates what arrived, steps its
+//! state machines, and sends what they decided. The binaries in bin/ only parse arguments
+//! and call [`robot::run`] or [`sim::run`].
 
+mod liveness;
+mod pace;
+mod rejections;
 pub mod robot;
 pub mod sim;
 
@@ -11,7 +14,10 @@ use std::path::{Path, PathBuf};
 
 use crate::bus::{BusError, RunNamespace};
 use crate::map::{MapError, Scenario};
-use crate::protocol::{BodyPose, PathContext, Rejected, WorldHeader};
+
+pub use liveness::{process_alive, Liveness, Silence};
+pub use pace::Pace;
+pub use rejections::Rejections;
 
 /// Why a runtime process stopped with an error.
 #[derive(Debug, thiserror::Error)]
@@ -32,10 +38,17 @@ pub enum RuntimeError {
         by: u32,
         incarnation: u32,
     },
+    #[error("robot {robot}: its path publisher had no sample free; the path could not go out")]
+    PathNotSent { robot: usize },
     #[error("the run did not end within {seconds:.0} s of sim time")]
     SimTimeLimit { seconds: f64 },
-    #[error("{path}: {message}")]
-    Output { path: PathBuf, message: String },
+    #[error("{}: cannot write the {what}", path.display())]
+    Output {
+        path: PathBuf,
+        what: &'static str,
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 impl RuntimeError {
@@ -49,6 +62,21 @@ impl RuntimeError {
     }
 }
 
+/// An error and every error below it, as one line (`what: why: why`).
+pub fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut line = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        let text = s.to_string();
+        if !line.ends_with(&text) {
+            line.push_str(": ");
+            line.push_str(&text);
+        }
+        source = s.source();
+    }
+    line
+}
+
 /// The scenario a process runs: the file, or the embedded maze1 when none is given.
 pub fn load_scenario(config: Option<&Path>) -> Result<Scenario, MapError> {
     match config {
@@ -57,50 +85,26 @@ pub fn load_scenario(config: Option<&Path>) -> Result<Scenario, MapError> {
     }
 }
 
-/// Joins the run `name`: loads its iceoryx2 config as the process's global one.
-pub fn enter_run(name: &str) -> Result<(RunNamespace, crate::bus::Config), BusError> {
-    let ns = RunNamespace::for_run(name)?;
+/// Joins the run `name` under the run folder `base` (default [`crate::bus::DEFAULT_RUN_BASE`]):
+/// loads its iceoryx2 config as the process's global one.
+pub fn enter_run(
+    name: &str,
+    base: Option<&Path>,
+) -> Result<(RunNamespace, crate::bus::Config), BusError> {
+    let ns = RunNamespace::for_run(name, base)?;
     let config = ns.enter()?;
     Ok((ns, config))
 }
 
-/// What every received path is checked against, owned.
-pub(crate) struct Validation {
-    pub grid: crate::map::Grid,
-    pub starts: Vec<crate::map::CellIndex>,
-    pub max_path_len: usize,
+/// The iceoryx2 node name of robot `id` run by process `incarnation`: the simulator tells a
+/// dead process of a robot from its live successor by it.
+pub fn robot_node_name(id: usize, incarnation: u32) -> String {
+    format!("robot-{id}-{incarnation}")
 }
 
-impl Validation {
-    pub fn new(scenario: &Scenario, max_path_len: usize) -> Self {
-        Self {
-            starts: scenario
-                .robots
-                .iter()
-                .map(|r| scenario.grid.index(r.start))
-                .collect(),
-            grid: scenario.grid.clone(),
-            max_path_len,
-        }
-    }
-
-    pub fn context(&self) -> PathContext<'_> {
-        PathContext {
-            grid: &self.grid,
-            starts: &self.starts,
-            max_path_len: self.max_path_len,
-        }
-    }
-}
-
-/// Logs a dropped message.
-pub(crate) fn log_rejected(what: &'static str, error: &Rejected) {
-    tracing::warn!(message = what, reason = %error, "dropped an invalid message");
-}
-
-/// The newest world sample, copied out of shared memory.
-#[derive(Debug, Clone, Default)]
-pub(crate) struct WorldView {
-    pub header: WorldHeader,
-    pub bodies: Vec<BodyPose>,
+/// The robot id and incarnation of a robot node name.
+pub fn parse_robot_node_name(name: &str) -> Option<(usize, u32)> {
+    let rest = name.strip_prefix("robot-")?;
+    let (id, incarnation) = rest.split_once('-')?;
+    Some((id.parse().ok()?, incarnation.parse().ok()?))
 }

@@ -187,6 +187,8 @@ pub struct ProcessMemory {
     pub rss_kib: u64,
     pub pss_kib: u64,
     pub private_kib: u64,
+    /// Open file descriptors.
+    pub fds: u64,
 }
 
 impl ProcessMemory {
@@ -194,7 +196,8 @@ impl ProcessMemory {
     /// file (before Linux 4.14).
     pub fn of(pid: u32) -> Option<Self> {
         let text = std::fs::read_to_string(format!("/proc/{pid}/smaps_rollup")).ok()?;
-        Self::parse_smaps_rollup(&text)
+        let fds = std::fs::read_dir(format!("/proc/{pid}/fd")).map_or(0, |d| d.count() as u64);
+        Self::parse_smaps_rollup(&text).map(|m| Self { fds, ..m })
     }
 
     /// The totals of an smaps_rollup text; `None` without an `Rss:` line.
@@ -240,7 +243,8 @@ mod tests {
             ProcessMemory {
                 rss_kib: 12980,
                 pss_kib: 4566,
-                private_kib: 3500
+                private_kib: 3500,
+                fds: 0
             }
         );
         assert_eq!(ProcessMemory::parse_smaps_rollup("Pss: 10 kB\n"), None);

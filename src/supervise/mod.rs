@@ -15,12 +15,14 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use crate::bus::{run_until_error, Bus, Flow, Ipc, LoopEnd, RunNamespace};
+use crate::bus::{run_until_error, Bus, Flow, Inlet, Ipc, LoopEnd, Role, RunNamespace};
 use crate::map::Scenario;
-use crate::protocol::{validate_status, Phase, RunShape, WORLD_RUN_OVER};
+use crate::protocol::{
+    every_body_driven, validate_world, Phase, RobotState, RunShape, WorldHeader,
+};
 use crate::runtime::sim::SimResult;
 use crate::runtime::sim::{DEFAULT_FAILURE_TIMEOUT, DEFAULT_REJOIN_WAIT};
-use crate::runtime::{log_rejected, RuntimeError};
+use crate::runtime::RuntimeError;
 
 use children::own_session;
 pub use children::{sibling_binary, Children, ProcessMemory};
@@ -35,14 +37,18 @@ pub struct UpOptions {
     pub trace: Option<PathBuf>,
     /// The run's name (its namespace); a fresh unique one when `None`.
     pub run: Option<String>,
-    /// Extra arguments for every `fleet-robot` (planner settings).
-    pub robot_args: Vec<String>,
+    /// Where the run folders are (default [`crate::bus::DEFAULT_RUN_BASE`]); passed on to
+    /// every process.
+    pub run_dir: Option<std::path::PathBuf>,
+    /// Planner settings for `fleet-sim`, which hosts the schedule that every robot plans
+    /// against (and says in it how they plan).
+    pub planning_args: Vec<String>,
     /// Wall-time limit of the whole run.
     pub timeout: Duration,
     /// Draw progress on the terminal (when standard error is one).
     pub progress: bool,
-    /// Benchmark mode: start the robots first, and the simulator (which opens their planning
-    /// gate) only when all of them are connected; measure the planning pipeline.
+    /// Benchmark mode: measure the planning pipeline (the memory of the robot processes once
+    /// all have planned; the times are taken in every run).
     pub gate: bool,
     /// Start a robot process again when it dies before the run is over.
     pub restart: RestartPolicy,
@@ -70,7 +76,8 @@ impl UpOptions {
             speed: 1.0,
             trace: None,
             run: None,
-            robot_args: Vec::new(),
+            run_dir: None,
+            planning_args: Vec::new(),
             timeout: Duration::from_secs(600),
             progress: false,
             gate: false,
@@ -86,8 +93,9 @@ impl UpOptions {
 pub struct Timings {
     pub robots: usize,
     /// From the first world sample that names a driver for every body (the simulator has
-    /// heard every robot; the planning gate opens) to the last final-epoch path received by
-    /// the supervisor.
+    /// heard every robot, and the first robot plans once all have joined) to the first world
+    /// sample that says the plan is final (published in the same pass of the simulator as the
+    /// last path was taken in).
     pub connected_to_last_path_ms: f64,
     /// Robot processes' resident set size once all had planned, KiB.
     pub rss_kib_mean: f64,
@@ -97,8 +105,11 @@ pub struct Timings {
     pub pss_kib_mean: f64,
     /// Their private memory then (pages no other process maps), KiB.
     pub private_kib_mean: f64,
-    /// Spawn of the first robot to every robot's first status.
+    /// Spawn of the first robot to the first world sample that names a driver for every body.
     pub all_connected_ms: f64,
+    /// Open file descriptors per robot process once all had planned.
+    pub fds_mean: f64,
+    pub fds_max: u64,
 }
 
 /// How the run ended, besides the summary.
@@ -122,6 +133,59 @@ pub fn fresh_run_name() -> String {
     format!("up-{}-{nanos:09}", std::process::id())
 }
 
+/// What the supervisor sees of the run on the bus: every robot's phase (which the world
+/// sample relays), the clock, and the moments the benchmark times are taken at.
+#[derive(Debug)]
+struct Watch {
+    phases: Vec<Option<Phase>>,
+    sim_time_s: f64,
+    run_over: bool,
+    /// The simulator's world publisher (the first heard).
+    sim: Option<u32>,
+    /// The first world sample that named a driver for every body.
+    all_connected: Option<Instant>,
+    /// The first world sample that said the plan of generation 0 was final.
+    planned: Option<Instant>,
+}
+
+impl Watch {
+    fn new(robots: usize) -> Self {
+        Self {
+            phases: vec![None; robots],
+            sim_time_s: 0.0,
+            run_over: false,
+            sim: None,
+            all_connected: None,
+            planned: None,
+        }
+    }
+
+    fn take(
+        &mut self,
+        world_in: &Inlet<Ipc, [RobotState], WorldHeader>,
+    ) -> Result<(), RuntimeError> {
+        let n = self.phases.len();
+        world_in.drain(|origin, h, robots| {
+            let pid = crate::bus::sender_pid(origin);
+            if *self.sim.get_or_insert(pid) != pid || validate_world(h, robots, n).is_err() {
+                return;
+            }
+            self.sim_time_s = h.sim_time_s;
+            self.run_over |= h.run_over();
+            for (slot, r) in self.phases.iter_mut().zip(robots) {
+                *slot = r.phase().filter(|_| r.owner != 0 || r.is_lost());
+            }
+            if every_body_driven(robots) {
+                self.all_connected.get_or_insert_with(Instant::now);
+            }
+            if h.generation == 0 && h.schedule_final != 0 {
+                self.planned.get_or_insert_with(Instant::now);
+            }
+        })?;
+        Ok(())
+    }
+}
+
 /// Runs the fleet to the end. `scenario` is what `options.config` holds (already checked).
 pub fn up(
     scenario: &Scenario,
@@ -129,27 +193,14 @@ pub fn up(
 ) -> Result<(Summary, Ending, Timings), RuntimeError> {
     let started = Instant::now();
     let run = options.run.clone().unwrap_or_else(fresh_run_name);
-    let ns = RunNamespace::for_run(&run)?;
+    let ns = RunNamespace::for_run(&run, options.run_dir.as_deref())?;
     // Whatever happens below, the run's files go when this guard does (children first).
     let _cleanup = NamespaceGuard(ns.clone());
-    let mut config = ns.enter()?;
-    // The supervisor's node goes last, after every process of the run, and the guard above
-    // then removes all of the run's files by their prefix. iceoryx2's own cleanup of dead
-    // nodes as a node goes would do the same slowly after a run whose processes were killed:
-    // it lists the whole shared-memory directory for every port of every dead node (a
-    // minute after a 128-robot run ended by --timeout).
-    config.global.node.cleanup_dead_nodes_on_destruction = false;
+    let config = ns.enter()?;
     let n = scenario.robots.len();
     let shape = RunShape::new(n, &scenario.grid);
-    let bus = Bus::<Ipc>::join(
-        &config,
-        "supervisor",
-        shape,
-        crate::protocol::expired_connections(false, shape),
-    )?;
-    let status_in = bus.status_reader()?;
+    let bus = Bus::<Ipc>::join(&config, "supervisor", shape, Role::Watcher)?;
     let world_in = bus.world_inlet()?;
-    let paths_in = bus.path_inlet()?;
 
     let sim_bin = sibling_binary("fleet-sim")?;
     let robot_bin = sibling_binary("fleet-robot")?;
@@ -162,6 +213,10 @@ pub fn up(
         Some(path) => vec!["--config".to_string(), absolute(path).display().to_string()],
         None => Vec::new(),
     };
+    let run_dir_args: Vec<String> = match &options.run_dir {
+        Some(dir) => vec!["--run-dir".to_string(), absolute(dir).display().to_string()],
+        None => Vec::new(),
+    };
     let rejoin_wait = match options.restart {
         RestartPolicy::OnFailure => DEFAULT_REJOIN_WAIT,
         RestartPolicy::Never => Duration::ZERO,
@@ -169,6 +224,7 @@ pub fn up(
     let mut sim = Command::new(&sim_bin);
     sim.arg("--run")
         .arg(&run)
+        .args(&run_dir_args)
         .args(&config_args)
         .arg("--speed")
         .arg(options.speed.to_string())
@@ -177,26 +233,22 @@ pub fn up(
         .arg("--failure-timeout")
         .arg(options.failure_timeout.as_secs_f64().to_string())
         .arg("--rejoin-wait")
-        .arg(rejoin_wait.as_secs_f64().to_string());
+        .arg(rejoin_wait.as_secs_f64().to_string())
+        .args(&options.planning_args);
     if let Some(trace) = &options.trace {
         sim.arg("--trace").arg(absolute(trace));
     }
     own_session(&mut sim);
-    if !options.gate {
-        children.spawn("fleet-sim", &mut sim)?;
-    }
+    children.spawn("fleet-sim", &mut sim)?;
     let spawned = Instant::now();
     let robot_command = |id: usize| {
         let mut cmd = Command::new(&robot_bin);
         cmd.arg("--run")
             .arg(&run)
+            .args(&run_dir_args)
             .args(&config_args)
             .arg("--id")
-            .arg(id.to_string())
-            .args(&options.robot_args);
-        if options.gate {
-            cmd.arg("--wait-for-sim");
-        }
+            .arg(id.to_string());
         cmd
     };
     for robot in &scenario.robots {
@@ -205,65 +257,23 @@ pub fn up(
     let mut restarts = vec![0u32; n];
     tracing::info!(run = %run, robots = n, "spawned the simulator and the robots");
 
-    let mut phases: Vec<Option<Phase>> = vec![None; n];
-    let mut epochs: Vec<Option<crate::protocol::Stamp>> = vec![None; n];
-    let mut sim_time_s = 0.0;
-    let mut run_over = false;
+    let mut watch = Watch::new(n);
     let mut ending = Ending::Completed;
-    let mut sim_spawned = !options.gate;
     let mut timings = Timings {
         robots: n,
         ..Timings::default()
     };
-    let mut first_world: Option<Instant> = None;
-    let mut path_arrivals: Vec<Option<(u32, Instant)>> = vec![None; n];
     let mut memory_taken = false;
-    let mut world_source: Option<u128> = None;
     let end = run_until_error(
-        &[world_in.listener(), paths_in.listener()],
+        &[world_in.listener()],
         None,
         Duration::from_millis(100),
         |_| -> Result<Flow, RuntimeError> {
-            status_in.drain(|s| {
-                let newest = (s.robot as usize)
-                    .checked_sub(1)
-                    .and_then(|r| epochs.get(r).copied().flatten());
-                // For the progress line only: the newest status of whichever process.
-                let _ = newest;
-                match validate_status(&s, &scenario.grid, n, None) {
-                    Ok(s) => {
-                        phases[s.robot] = Some(s.phase);
-                        epochs[s.robot] = Some(s.stamp);
-                    }
-                    Err(e) => log_rejected("status", &e),
-                }
-            })?;
-            world_in.drain_with_origin(|origin, h, bodies| {
-                // The simulator's samples only (the first world publisher heard).
-                if *world_source.get_or_insert(origin) != origin {
-                    return;
-                }
-                sim_time_s = h.sim_time_s;
-                run_over |= h.flags & WORLD_RUN_OVER != 0;
-                // The robots' planning gate (`--wait-for-sim`) opens with this sample.
-                if crate::protocol::every_body_driven(bodies) {
-                    first_world.get_or_insert_with(Instant::now);
-                }
-            })?;
-            paths_in.drain(|h, _| {
-                let r = (h.robot as usize).wrapping_sub(1);
-                if let Some(slot) = path_arrivals.get_mut(r) {
-                    if slot.is_none_or(|(e, _)| h.epoch >= e) {
-                        *slot = Some((h.epoch, Instant::now()));
-                    }
-                }
-            })?;
-            if !sim_spawned && phases.iter().all(Option::is_some) {
-                timings.all_connected_ms = spawned.elapsed().as_secs_f64() * 1e3;
-                children.spawn("fleet-sim", &mut sim)?;
-                sim_spawned = true;
-            }
-            let all_planned = phases.iter().all(|p| p.is_some_and(Phase::has_final_plan));
+            watch.take(&world_in)?;
+            let all_planned = watch
+                .phases
+                .iter()
+                .all(|p| p.is_some_and(|p| p.has_final_plan() || p == Phase::Lost));
             if all_planned && !memory_taken {
                 memory_taken = true;
                 let memory = children.robot_memory();
@@ -274,19 +284,22 @@ pub fn up(
                 timings.rss_kib_mean = mean(|m| m.rss_kib);
                 timings.pss_kib_mean = mean(|m| m.pss_kib);
                 timings.private_kib_mean = mean(|m| m.private_kib);
+                timings.fds_mean = mean(|m| m.fds);
+                timings.fds_max = memory.iter().map(|m| m.fds).max().unwrap_or(0);
             }
-            progress.show(&phases, sim_time_s);
+            progress.show(&watch.phases, watch.sim_time_s);
+            let mut died = false;
             for (name, status) in children.newly_exited() {
                 let Some(id) = name
                     .strip_prefix("fleet-robot ")
-                    .and_then(|i| i.parse().ok())
+                    .and_then(|i| i.parse::<usize>().ok())
                 else {
                     continue;
                 };
-                let id: usize = id;
-                if status.success() || run_over {
+                if status.success() || watch.run_over {
                     continue;
                 }
+                died = true;
                 let r = id - 1;
                 let allowed = options.restart == RestartPolicy::OnFailure
                     && restarts[r] < options.max_restarts;
@@ -298,8 +311,14 @@ pub fn up(
                     tracing::warn!(robot = id, status = %status, "a robot process died; not restarting it");
                 }
             }
+            if died {
+                // Nobody scans for dead nodes when a node starts (see `Bus::join`): what a
+                // dead robot left behind goes now.
+                let census = bus.node_census();
+                tracing::debug!(removed = census.dead.len(), "removed dead nodes' resources");
+            }
             if children.exited("fleet-sim").is_some() {
-                if !run_over && !result_file.exists() {
+                if !watch.run_over && !result_file.exists() {
                     ending = Ending::SimulatorFailed;
                 }
                 return Ok(Flow::Stop);
@@ -319,12 +338,12 @@ pub fn up(
         // all, so each leaves by itself and removes its own files.
         children.interrupt_all();
     }
-    if let (Some(first), Some(last)) = (
-        first_world,
-        path_arrivals.iter().flatten().map(|(_, t)| *t).max(),
-    ) {
-        timings.connected_to_last_path_ms =
-            last.saturating_duration_since(first).as_secs_f64() * 1e3;
+    if let Some(connected) = watch.all_connected {
+        timings.all_connected_ms = connected.saturating_duration_since(spawned).as_secs_f64() * 1e3;
+        if let Some(planned) = watch.planned {
+            timings.connected_to_last_path_ms =
+                planned.saturating_duration_since(connected).as_secs_f64() * 1e3;
+        }
     }
     // The robots leave by themselves once the simulator says the run is over, or once it
     // has gone silent; give them a moment, then stop whoever is left.
@@ -352,7 +371,7 @@ pub fn up(
     let mut summary = Summary::new(
         scenario,
         sim_result.as_ref(),
-        &phases,
+        &watch.phases,
         started.elapsed().as_secs_f64(),
     );
     summary.set_restarts(&restarts);

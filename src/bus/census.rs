@@ -1,0 +1,43 @@
+//! Finding the run's dead processes: iceoryx2 keeps a node's files until someone removes
+//! them, and lists the nodes whose process is gone as dead.
+
+use iceoryx2::node::{NodeState, NodeView};
+use iceoryx2::prelude::*;
+
+use super::Config;
+
+/// What [`super::Bus::node_census`] found.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct NodeCensus {
+    pub alive: Vec<String>,
+    /// Dead nodes whose leftovers were removed.
+    pub dead: Vec<String>,
+}
+
+/// Lists the nodes of the run of `config`, removing what dead ones left behind (which gives
+/// back the samples they held and the port slots they took).
+pub(super) fn take<S: iceoryx2::service::Service>(config: &Config) -> NodeCensus {
+    let mut census = NodeCensus::default();
+    let _ = Node::<S>::list(config, |state| {
+        match state {
+            NodeState::Alive(view) => {
+                if let Some(d) = view.details() {
+                    census.alive.push(d.name().to_string());
+                }
+            }
+            NodeState::Dead(view) => {
+                let name = view
+                    .details()
+                    .as_ref()
+                    .map(|d| d.name().to_string())
+                    .unwrap_or_default();
+                if view.try_remove_stale_resources().is_ok() {
+                    census.dead.push(name);
+                }
+            }
+            _ => {}
+        }
+        CallbackProgression::Continue
+    });
+    census
+}

@@ -1,0 +1,167 @@
+//! Which robots are lost, from what the simulator has heard of them and when: pure, with the
+//! time and the process check passed in.
+
+use std::time::{Duration, Instant};
+
+/// Whether the process `pid` runs: it has a `/proc` entry and is not a zombie. Cheap (one
+/// small read), so the simulator checks every driver's process several times a second: a
+/// killed robot is found within that, with 1000 robots as with 10, where listing iceoryx2's
+/// nodes costs about 0.12 ms a node.
+pub fn process_alive(pid: u32) -> bool {
+    if pid == 0 {
+        return false;
+    }
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        // The state follows the command name, which is in parentheses and may hold spaces.
+        Ok(stat) => stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().next())
+            .is_some_and(|state| state != "Z" && state != "X"),
+        Err(_) => false,
+    }
+}
+
+/// How long silence may last.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Silence {
+    /// While the clock runs: a robot silent this long is lost, even if its process lives (it
+    /// is paused or hung).
+    pub failure_timeout: Duration,
+    /// Until the plan of generation 0 is final, silence is a loss only after this long:
+    /// hundreds of processes starting on a few cores go quiet for seconds. A process that
+    /// dies then is still found at once (its pid), only a hung one takes longer.
+    pub startup_grace: Duration,
+}
+
+/// Why a robot is lost.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LossCause {
+    ProcessDied,
+    Silent(Duration),
+    NeverAnnounced,
+}
+
+impl std::fmt::Display for LossCause {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LossCause::ProcessDied => f.write_str("its process died"),
+            LossCause::Silent(d) => write!(f, "silent for {:.1} s", d.as_secs_f64()),
+            LossCause::NeverAnnounced => f.write_str("it never announced itself"),
+        }
+    }
+}
+
+/// What the simulator knows of one robot's driver, for [`Liveness::verdict`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Heard {
+    /// The driver's process id (0: nobody drives it yet).
+    pub owner: u32,
+    pub lost: bool,
+    pub last_heard: Option<Instant>,
+}
+
+/// The simulator's rules for loss.
+#[derive(Debug, Clone, Copy)]
+pub struct Liveness {
+    pub silence: Silence,
+    pub started: Instant,
+}
+
+impl Liveness {
+    /// Whether robot `heard` is lost at `now` (heard up to `heard_by`, when the pass began to
+    /// receive), with `running` whether the clock runs, and `alive` the process check.
+    pub fn verdict(
+        &self,
+        heard: &Heard,
+        now: Instant,
+        heard_by: Instant,
+        running: bool,
+        alive: &dyn Fn(u32) -> bool,
+    ) -> Option<LossCause> {
+        if heard.lost {
+            return None;
+        }
+        let grace = self.silence.failure_timeout.max(self.silence.startup_grace);
+        if heard.owner == 0 {
+            let never =
+                heard.last_heard.is_none() && now.saturating_duration_since(self.started) > grace;
+            return never.then_some(LossCause::NeverAnnounced);
+        }
+        if !alive(heard.owner) {
+            return Some(LossCause::ProcessDied);
+        }
+        let limit = if running {
+            self.silence.failure_timeout
+        } else {
+            grace
+        };
+        let silent = heard
+            .last_heard
+            .map_or(Duration::ZERO, |h| heard_by.saturating_duration_since(h));
+        (silent > limit).then_some(LossCause::Silent(silent))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dead_process_a_silent_one_and_one_never_heard_are_lost_each_in_its_time() {
+        let t0 = Instant::now();
+        let s = |ms: u64| t0 + Duration::from_millis(ms);
+        let l = Liveness {
+            silence: Silence {
+                failure_timeout: Duration::from_secs(2),
+                startup_grace: Duration::from_secs(20),
+            },
+            started: t0,
+        };
+        let alive = |pid: u32| pid != 13;
+        let heard = |owner, at| Heard {
+            owner,
+            lost: false,
+            last_heard: Some(s(at)),
+        };
+        assert_eq!(
+            l.verdict(&heard(13, 0), s(10), s(10), false, &alive),
+            Some(LossCause::ProcessDied)
+        );
+        assert_eq!(
+            l.verdict(&heard(5, 0), s(3000), s(3000), false, &alive),
+            None,
+            "holding: grace"
+        );
+        assert_eq!(
+            l.verdict(&heard(5, 0), s(3000), s(3000), true, &alive),
+            Some(LossCause::Silent(Duration::from_secs(3)))
+        );
+        // Silence counts up to the moment the pass began to receive.
+        assert_eq!(
+            l.verdict(&heard(5, 0), s(9000), s(1500), true, &alive),
+            None
+        );
+        let nobody = Heard {
+            owner: 0,
+            lost: false,
+            last_heard: None,
+        };
+        assert_eq!(l.verdict(&nobody, s(19_000), s(19_000), true, &alive), None);
+        assert_eq!(
+            l.verdict(&nobody, s(21_000), s(21_000), true, &alive),
+            Some(LossCause::NeverAnnounced)
+        );
+        let lost = Heard {
+            lost: true,
+            ..heard(13, 0)
+        };
+        assert_eq!(l.verdict(&lost, s(9000), s(9000), true, &alive), None);
+    }
+
+    #[test]
+    fn this_process_is_alive_and_a_pid_that_is_not_there_is_not() {
+        assert!(process_alive(std::process::id()));
+        assert!(!process_alive(0));
+        assert!(!process_alive(u32::MAX));
+    }
+}
