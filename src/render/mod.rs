@@ -16,10 +16,12 @@
 //! - `space_time`: the (x, y, t) figure, like the original study's Figure 2.
 //! - `replay`: the self-contained HTML replay.
 //! - `png`: SVG → PNG, pure Rust (resvg).
+//! - `mcap`: a run trace as an MCAP file with Foxglove's schemas, for robotics viewers.
 
 mod geometry;
 mod legend;
 mod map_svg;
+pub mod mcap;
 mod palette;
 mod png;
 mod replay;
@@ -30,7 +32,8 @@ use std::path::{Path, PathBuf};
 
 pub use geometry::{MapFrame, Oblique};
 pub use map_svg::render_map_svg;
-pub use palette::robot_colour;
+pub use mcap::{encode_mcap, write_mcap, McapStats};
+pub use palette::{robot_colour, robot_rgb};
 pub use png::svg_to_png;
 pub use replay::render_replay_html;
 pub use scene::{grid_from_rows, Scene, SceneFrame, SceneRobot, TimeUnit};
@@ -87,8 +90,12 @@ pub enum RenderError {
     BadPlanTime { robot: usize, t0_s: f64 },
     #[error("trace frame {frame} holds a time or pose that is not a finite number")]
     NotFinite { frame: usize },
+    #[error("trace event number {index} has the time {t_s} s, which is not a time in the run")]
+    BadEventTime { index: usize, t_s: f64 },
     #[error("cannot turn the figure into a PNG: {0}")]
     Raster(String),
+    #[error("cannot encode the MCAP file: {0}")]
+    Mcap(String),
     #[error("{path}: cannot write the file: {source}")]
     Write {
         path: PathBuf,
@@ -97,10 +104,13 @@ pub enum RenderError {
 }
 
 impl RenderError {
-    /// True when the input was at fault (bad solution or trace), false when writing or
-    /// rasterizing failed.
+    /// True when the input was at fault (bad solution or trace), false when writing,
+    /// rasterizing or encoding failed.
     pub fn is_bad_input(&self) -> bool {
-        !matches!(self, RenderError::Raster(_) | RenderError::Write { .. })
+        !matches!(
+            self,
+            RenderError::Raster(_) | RenderError::Mcap(_) | RenderError::Write { .. }
+        )
     }
 }
 

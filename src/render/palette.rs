@@ -11,9 +11,14 @@ pub const MAX_LANED_ROBOTS: usize = 8;
 
 /// Robot `index` (0-based) of `count`, as `#rrggbb`.
 pub fn robot_colour(index: usize, count: usize) -> String {
-    let hue = HUE_SPAN_DEG * index as f64 / count.max(1) as f64;
-    let [r, g, b] = hsl_to_rgb(hue, 0.75, 0.42);
+    let [r, g, b] = robot_rgb(index, count);
     format!("#{r:02x}{g:02x}{b:02x}")
+}
+
+/// [`robot_colour`] as red, green and blue bytes, for formats that take numbers (MCAP).
+pub fn robot_rgb(index: usize, count: usize) -> [u8; 3] {
+    let hue = HUE_SPAN_DEG * index as f64 / count.max(1) as f64;
+    hsl_to_rgb(hue, 0.75, 0.42)
 }
 
 /// The hue for a point of the colour bar at `fraction` (0 = robot 1, 1 = robot N), as hex.
