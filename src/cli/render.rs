@@ -1,5 +1,6 @@
 //! `fleet render`: draw a solution or a run trace as a map figure, a space-time figure
-//! (SVG or PNG) and/or an HTML replay.
+//! (SVG or PNG) and/or an HTML replay, and write a run trace as an MCAP file for Foxglove
+//! (`--mcap`, see docs/MCAP.md).
 //!
 //! The input's kind is told from its content, not its name: a solution is JSON (its first
 //! non-blank byte is `{`), anything else is read as a bincode trace.
@@ -35,6 +36,10 @@ pub struct RenderArgs {
     /// Also write the self-contained HTML replay here.
     #[arg(long, value_name = "FILE")]
     pub html: Option<PathBuf>,
+    /// Also write the run as an MCAP file here, with Foxglove's schemas (a trace only: a
+    /// solution has no run to show).
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -62,16 +67,35 @@ fn figure_format(out: &Path) -> Result<FigureFormat, CliError> {
 }
 
 pub fn run(args: &RenderArgs) -> Result<u8, CliError> {
-    if args.out.is_none() && args.html.is_none() {
+    if args.out.is_none() && args.html.is_none() && args.mcap.is_none() {
         return Err(CliError::Usage(
-            "nothing to write: give --out FIGURE.svg|.png and/or --html FILE".to_string(),
+            "nothing to write: give --out FIGURE.svg|.png, --html FILE and/or --mcap FILE"
+                .to_string(),
         ));
     }
     let format = args.out.as_deref().map(figure_format).transpose()?;
-    for path in [&args.out, &args.html].into_iter().flatten() {
+    if args.mcap.as_deref().is_some_and(|p| p.as_os_str() == "-") {
+        return Err(CliError::Usage(
+            "--mcap needs a file (an MCAP file is written with seeks, not to a pipe)".to_string(),
+        ));
+    }
+    for path in [&args.out, &args.html, &args.mcap].into_iter().flatten() {
         crate::check_output_file(path).map_err(CliError::Usage)?;
     }
-    let scene = load_scene(&args.input, args.map.as_deref())?;
+    let (scene, trace) = load_input(&args.input, args.map.as_deref())?;
+    if let Some(mcap) = &args.mcap {
+        let Some(trace) = &trace else {
+            return Err(bad_file(
+                &args.input,
+                "--mcap needs a run trace (from fleet up --trace); this is a solution",
+            ));
+        };
+        render::write_mcap(trace, mcap).map_err(|e| match e {
+            RenderError::Write { path, source } => CliError::Write { path, source },
+            other if other.is_bad_input() => bad_file(&args.input, other),
+            other => CliError::Failed(format!("{}: {other}", mcap.display())),
+        })?;
+    }
     if let (Some(out), Some(format)) = (&args.out, format) {
         let svg = if args.space_time {
             render::render_space_time_svg(&scene)
@@ -112,6 +136,11 @@ fn output_error(out: &Path, e: RenderError) -> CliError {
 
 /// Reads `input` as a solution or a trace and builds the scene to draw.
 pub fn load_scene(input: &Path, map_path: Option<&Path>) -> Result<Scene, CliError> {
+    load_input(input, map_path).map(|(scene, _)| scene)
+}
+
+/// [`load_scene`], and the trace itself when `input` is one.
+fn load_input(input: &Path, map_path: Option<&Path>) -> Result<(Scene, Option<Trace>), CliError> {
     let bytes =
         std::fs::read(input).map_err(|e| bad_file(input, format!("cannot read the file: {e}")))?;
     let looks_like_json = bytes
@@ -123,7 +152,9 @@ pub fn load_scene(input: &Path, map_path: Option<&Path>) -> Result<Scene, CliErr
             .map_err(|e| bad_file(input, format!("not a fleet solution: {e}")))?;
         let grid = solution_grid(input, &file, map_path)?;
         let goals = solution_goals(input, &file, &grid);
-        Scene::from_solution(&file, grid, goals.as_deref()).map_err(|e| bad_file(input, e))
+        let scene =
+            Scene::from_solution(&file, grid, goals.as_deref()).map_err(|e| bad_file(input, e))?;
+        Ok((scene, None))
     } else {
         if map_path.is_some() {
             tracing::info!("a trace carries its map; --map is not used");
@@ -145,7 +176,8 @@ pub fn load_scene(input: &Path, map_path: Option<&Path>) -> Result<Scene, CliErr
                 ),
             ));
         }
-        Scene::from_trace(&trace).map_err(|e| bad_file(input, e))
+        let scene = Scene::from_trace(&trace).map_err(|e| bad_file(input, e))?;
+        Ok((scene, Some(trace)))
     }
 }
 

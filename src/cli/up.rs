@@ -26,6 +26,9 @@ pub struct UpArgs {
     /// Draw the run's figures and HTML replay into this directory.
     #[arg(long, value_name = "DIR")]
     pub render: Option<PathBuf>,
+    /// Write the run as an MCAP file here, with Foxglove's schemas (docs/MCAP.md).
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
     /// Name the run (its iceoryx2 namespace); default: a fresh unique name.
     #[arg(long)]
     pub run: Option<String>,
@@ -59,6 +62,27 @@ pub struct UpArgs {
     pub failure_timeout: f64,
     #[command(flatten)]
     pub planning: PlanningArgs,
+}
+
+/// A file in the temporary folder that only this process names, removed when dropped.
+struct ScratchFile(PathBuf);
+
+impl ScratchFile {
+    fn new(extension: &str) -> Self {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos());
+        Self(std::env::temp_dir().join(format!(
+            "fleet-up-{}-{nanos}.{extension}",
+            std::process::id()
+        )))
+    }
+}
+
+impl Drop for ScratchFile {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -117,7 +141,12 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
     }
     // Every output is checked before the run: a path that cannot be written fails now,
     // not after minutes of running.
-    for path in [&args.summary, &args.trace, &args.timings]
+    if args.mcap.as_deref().is_some_and(|p| p.as_os_str() == "-") {
+        return Err(CliError::Usage(
+            "--mcap needs a file (an MCAP file is written with seeks, not to a pipe)".to_string(),
+        ));
+    }
+    for path in [&args.summary, &args.trace, &args.timings, &args.mcap]
         .into_iter()
         .flatten()
     {
@@ -142,10 +171,21 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
         .as_ref()
         .filter(|_| args.trace.is_none())
         .map(|dir| dir.join("run.trace"));
+    // The MCAP file is made from the run's trace; without --trace or --render the trace goes
+    // to a file of this run's own, removed once it is converted.
+    let scratch_trace = args
+        .mcap
+        .as_ref()
+        .filter(|_| args.trace.is_none() && render_trace.is_none())
+        .map(|_| ScratchFile::new("trace"));
     let options = UpOptions {
         config: args.config.clone(),
         speed: args.speed,
-        trace: args.trace.clone().or(render_trace.clone()),
+        trace: args
+            .trace
+            .clone()
+            .or(render_trace.clone())
+            .or_else(|| scratch_trace.as_ref().map(|f| f.0.clone())),
         run: args.run.clone(),
         robot_args: robot_args(&args.planning)?,
         timeout: Duration::from_secs_f64(args.timeout),
@@ -183,6 +223,21 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
             Err(e) => eprintln!("fleet up: cannot read the trace for the figures: {e}"),
         }
     }
+    if let (Some(mcap), Some(trace_path)) = (&args.mcap, options.trace.as_ref()) {
+        match crate::sim::read_trace(trace_path) {
+            Ok(trace) => match crate::render::write_mcap(&trace, mcap) {
+                Ok(stats) => eprintln!(
+                    "fleet up: wrote {} ({} messages, {} frames)",
+                    mcap.display(),
+                    stats.messages,
+                    stats.frames
+                ),
+                Err(e) => eprintln!("fleet up: cannot write the MCAP file: {e}"),
+            },
+            Err(e) => eprintln!("fleet up: cannot read the trace for the MCAP file: {e}"),
+        }
+    }
+    drop(scratch_trace);
     let line = summary.line();
     match ending {
         Ending::Completed => eprintln!("fleet up: {line}"),
