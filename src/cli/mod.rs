@@ -16,30 +16,40 @@ pub use instance::{load_instance, LoadedInstance};
 
 use crate::map::MapError;
 
+/// Success: everything planned, valid, arrived or written.
 pub const EXIT_OK: u8 = 0;
+/// A failure: an invalid solution, a collision, a crashed run, an output not written.
 pub const EXIT_FAILURE: u8 = 1;
+/// Bad input: a file, flag or output path; one line says which and where.
 pub const EXIT_BAD_INPUT: u8 = 2;
+/// Some robot unsolved (`fleet plan`) or some goal unreachable (`fleet up`).
 pub const EXIT_UNSOLVED: u8 = 3;
 
 /// Why a command could not do its job.
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
+    /// A map, scen or scenario that does not parse (exit 2).
     #[error(transparent)]
     Input(#[from] MapError),
+    /// A flag or output path that cannot be used (exit 2).
     #[error("{0}")]
     Usage(String),
+    /// An input file of the wrong kind or content (exit 2).
     #[error("{path}: {message}")]
     BadFile { path: String, message: String },
+    /// An output that could not be written (exit 1).
     #[error("{path}: cannot write the file: {source}")]
     Write {
         path: PathBuf,
         source: std::io::Error,
     },
+    /// The work itself failed (exit 1).
     #[error("{0}")]
     Failed(String),
 }
 
 impl CliError {
+    /// The exit code of this error: [`EXIT_BAD_INPUT`] or [`EXIT_FAILURE`].
     pub fn exit_code(&self) -> u8 {
         match self {
             CliError::Input(_) | CliError::Usage(_) | CliError::BadFile { .. } => EXIT_BAD_INPUT,

@@ -20,6 +20,7 @@ use super::{write_output, CliError, EXIT_OK};
 /// error instead of an attempt to allocate terabytes.
 const TRACE_LIMIT_BYTES: usize = 2 << 30;
 
+/// `fleet render`'s arguments.
 #[derive(Debug, Clone, Args)]
 pub struct RenderArgs {
     /// A solution from `fleet plan` (JSON) or a run trace from `fleet up --trace` (bincode).
@@ -66,6 +67,9 @@ fn figure_format(out: &Path) -> Result<FigureFormat, CliError> {
     }
 }
 
+/// Writes every output asked for and returns [`EXIT_OK`]; all output paths are checked
+/// before the input is read. Bad input (a broken solution or trace, `--mcap` for a
+/// solution) is a [`CliError`] with exit code 2.
 pub fn run(args: &RenderArgs) -> Result<u8, CliError> {
     if args.out.is_none() && args.html.is_none() && args.mcap.is_none() {
         return Err(CliError::Usage(

@@ -10,6 +10,7 @@ use crate::supervise::{self, Ending, RestartPolicy, UpOptions};
 use super::plan::{PlannerArg, PlanningArgs, SeparationArg};
 use super::{write_output, CliError};
 
+/// `fleet up`'s arguments.
 #[derive(Debug, Clone, Args)]
 pub struct UpArgs {
     /// A fleet scenario file (.toml); without one, the embedded maze1 demo runs.
@@ -85,9 +86,12 @@ impl Drop for ScratchFile {
     }
 }
 
+/// `--restart`: whether the supervisor starts a dead robot process again.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum RestartArg {
+    /// Start it again, up to `--max-restarts` times.
     OnFailure,
+    /// Leave it dead; the others plan around its body.
     Never,
 }
 
@@ -120,6 +124,10 @@ fn robot_args(p: &PlanningArgs) -> Result<Vec<String>, CliError> {
     Ok(args)
 }
 
+/// Runs the fleet and returns the run's exit code (DESIGN.md: 0 all arrived without a
+/// collision, 3 some goal unreachable, 1 a collision, a failure or an unfinished run). Every
+/// output path is checked before anything starts; bad flags or a bad config are a
+/// [`CliError`] with exit code 2.
 pub fn run(args: &UpArgs) -> Result<u8, CliError> {
     if !(args.speed.is_finite() && args.speed > 0.0) {
         return Err(CliError::Usage(format!(
