@@ -92,7 +92,8 @@ fn schemas_prefix() -> PathBuf {
 /// test that quotes what it said.
 fn check(file: &Path, self_test: bool) -> Value {
     let mut cmd = Command::new("python3");
-    cmd.arg(repo("tests/mcap_check.py"))
+    cmd.env("PYTHONDONTWRITEBYTECODE", "1")
+        .arg(repo("tests/mcap_check.py"))
         .arg(file)
         .arg("--schemas")
         .arg(schemas_prefix());
