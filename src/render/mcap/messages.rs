@@ -5,8 +5,8 @@
 use serde::Serialize;
 
 /// `value` to the nearest 1/`per_unit`: JSON then carries `0.3`, not `0.30000000000000004`,
-/// which keeps files a third smaller than full precision would. (Dividing by a whole power
-/// of ten gives the double nearest the decimal, which prints shortest.)
+/// which makes files a seventh smaller than full precision (maze1: 537 → 463 kB). (Dividing
+/// by a whole power of ten gives the double nearest the decimal, which prints shortest.)
 pub fn rounded(value: f64, per_unit: f64) -> f64 {
     // (+ 0.0 turns a rounded −0 into 0.)
     (value * per_unit).round() / per_unit + 0.0
