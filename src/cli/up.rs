@@ -10,6 +10,7 @@ use crate::supervise::{self, Ending, RestartPolicy, UpOptions};
 use super::plan::{PlannerArg, PlanningArgs, SeparationArg};
 use super::{write_output, CliError};
 
+/// `fleet up`'s arguments.
 #[derive(Debug, Clone, Args)]
 pub struct UpArgs {
     /// A fleet scenario file (.toml); without one, the embedded maze1 demo runs.
@@ -26,6 +27,9 @@ pub struct UpArgs {
     /// Draw the run's figures and HTML replay into this directory.
     #[arg(long, value_name = "DIR")]
     pub render: Option<PathBuf>,
+    /// Write the run as an MCAP file here, with Foxglove's schemas (docs/MCAP.md).
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
     /// Name the run (its iceoryx2 namespace); default: a fresh unique name.
     #[arg(long)]
     pub run: Option<String>,
@@ -65,9 +69,33 @@ pub struct UpArgs {
     pub planning: PlanningArgs,
 }
 
+/// A file in the temporary folder that only this process names, removed when dropped.
+struct ScratchFile(PathBuf);
+
+impl ScratchFile {
+    fn new(extension: &str) -> Self {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos());
+        Self(std::env::temp_dir().join(format!(
+            "fleet-up-{}-{nanos}.{extension}",
+            std::process::id()
+        )))
+    }
+}
+
+impl Drop for ScratchFile {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+/// `--restart`: whether the supervisor starts a dead robot process again.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum RestartArg {
+    /// Start it again, up to `--max-restarts` times.
     OnFailure,
+    /// Leave it dead; the others plan around its body.
     Never,
 }
 
@@ -101,6 +129,10 @@ fn planning_args(p: &PlanningArgs) -> Result<Vec<String>, CliError> {
     Ok(args)
 }
 
+/// Runs the fleet and returns the run's exit code (DESIGN.md: 0 all arrived without a
+/// collision, 3 some goal unreachable, 1 a collision, a failure or an unfinished run). Every
+/// output path is checked before anything starts; bad flags or a bad config are a
+/// [`CliError`] with exit code 2.
 pub fn run(args: &UpArgs) -> Result<u8, CliError> {
     if !(args.speed.is_finite() && args.speed > 0.0) {
         return Err(CliError::Usage(format!(
@@ -122,7 +154,12 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
     }
     // Every output is checked before the run: a path that cannot be written fails now,
     // not after minutes of running.
-    for path in [&args.summary, &args.trace, &args.timings]
+    if args.mcap.as_deref().is_some_and(|p| p.as_os_str() == "-") {
+        return Err(CliError::Usage(
+            "--mcap needs a file (an MCAP file is written with seeks, not to a pipe)".to_string(),
+        ));
+    }
+    for path in [&args.summary, &args.trace, &args.timings, &args.mcap]
         .into_iter()
         .flatten()
     {
@@ -147,10 +184,21 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
         .as_ref()
         .filter(|_| args.trace.is_none())
         .map(|dir| dir.join("run.trace"));
+    // The MCAP file is made from the run's trace; without --trace or --render the trace goes
+    // to a file of this run's own, removed once it is converted.
+    let scratch_trace = args
+        .mcap
+        .as_ref()
+        .filter(|_| args.trace.is_none() && render_trace.is_none())
+        .map(|_| ScratchFile::new("trace"));
     let options = UpOptions {
         config: args.config.clone(),
         speed: args.speed,
-        trace: args.trace.clone().or(render_trace.clone()),
+        trace: args
+            .trace
+            .clone()
+            .or(render_trace.clone())
+            .or_else(|| scratch_trace.as_ref().map(|f| f.0.clone())),
         run: args.run.clone(),
         run_dir: args.run_dir.clone(),
         planning_args: planning_args(&args.planning)?,
@@ -189,6 +237,21 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
             Err(e) => eprintln!("fleet up: cannot read the trace for the figures: {e}"),
         }
     }
+    if let (Some(mcap), Some(trace_path)) = (&args.mcap, options.trace.as_ref()) {
+        match crate::sim::read_trace(trace_path) {
+            Ok(trace) => match crate::render::write_mcap(&trace, mcap) {
+                Ok(stats) => eprintln!(
+                    "fleet up: wrote {} ({} messages, {} frames)",
+                    mcap.display(),
+                    stats.messages,
+                    stats.frames
+                ),
+                Err(e) => eprintln!("fleet up: cannot write the MCAP file: {e}"),
+            },
+            Err(e) => eprintln!("fleet up: cannot read the trace for the MCAP file: {e}"),
+        }
+    }
+    drop(scratch_trace);
     let line = summary.line();
     match ending {
         Ending::Completed => eprintln!("fleet up: {line}"),
