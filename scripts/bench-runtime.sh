@@ -1,15 +1,22 @@
 #!/usr/bin/env bash
-# Benchmarks the decentralized runtime against in-process planning on MovingAI instances:
+# Benchmarks the decentralized runtime against in-process planning on a MovingAI instance:
 # for each robot count N, a scenario with the first N agents of MAP/SCEN is run by
-# `fleet up --timings` (all robot processes start first; the simulator opens their planning
-# gate) and planned by `fleet plan`. Prints one JSON line per N: the pipeline's time from all
-# connected to the last path, in-process planning time, RSS per robot process, the summary.
+# `fleet up --timings` and planned by `fleet plan`. Prints one JSON line per N with what the
+# scaling table of the README reports:
+#
+#   spawn -> all connected, the pipeline (all connected -> the plan is final) against in-process
+#   planning, RSS/PSS and fds per robot process, the simulator's fds, the run's files in
+#   /dev/shm, how far MemAvailable fell, spawn -> every robot done, and the summary
+#   (arrived, collisions).
 #
 #   scripts/bench-runtime.sh [N...]      (default: 32 128 256)
+#   MAP=... SCEN=... scripts/bench-runtime.sh 1000
 #
-# MAP and SCEN default to warehouse-10-20-10-2-1 random-1 in ../shared/benchmarks.
-# It measures the binaries a deployment ships, from scripts/build-deploy.sh (the release
-# build with link-time optimisation, linked statically), or FLEET_BIN=DIR.
+# MAP and SCEN default to warehouse-10-20-10-2-1 random-1 in ../shared/benchmarks; SPEED
+# (sim seconds per wall second, default 10) and TIMEOUT (wall seconds, default 1800) can be
+# set. It measures the binaries a deployment ships, from scripts/build-deploy.sh (the release
+# build with link-time optimisation, linked statically), or FLEET_BIN=DIR. Run it on a quiet
+# machine: every robot is a process, and two cores are all there is.
 set -euo pipefail
 
 here="$(cd "$(dirname "$0")/.." && pwd)"
@@ -24,12 +31,24 @@ done
 map="${MAP:-$here/../shared/benchmarks/maps/warehouse-10-20-10-2-1.map}"
 scen="${SCEN:-$here/../shared/benchmarks/scen/warehouse-10-20-10-2-1-random-1.scen}"
 speed="${SPEED:-10}"
+timeout="${TIMEOUT:-1800}"
+for f in "$map" "$scen"; do
+    if [ ! -f "$f" ]; then
+        echo "bench-runtime: $f: no such file" >&2
+        exit 2
+    fi
+done
 map="$(cd "$(dirname "$map")" && pwd)/$(basename "$map")"
+agents_in_scen=$(($(wc -l < "$scen") - 1))
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 ulimit -n "$(ulimit -Hn)" 2>/dev/null || true
 
 for n in "${@:-32 128 256}"; do
+    if [ "$n" -gt "$agents_in_scen" ]; then
+        echo "bench-runtime: $scen has $agents_in_scen agents, not $n" >&2
+        exit 2
+    fi
     config="$work/bench-$n.toml"
     {
         echo "name = \"bench-$n\""
@@ -39,11 +58,17 @@ for n in "${@:-32 128 256}"; do
         # would end the script without a word.
         sed -n "2,$((n + 1))p" "$scen" | awk -F'\t' '{ printf "[[robots]]\nstart = [%d, %d]\ngoal = [%d, %d]\n", $5, $6, $7, $8 }'
     } > "$config"
-    plan_ms=$("$bin/fleet" plan --map "$map" --scen "$scen" --agents "$n" --out "$work/plan.json" >/dev/null; \
-        sed -n 's/.*"planning_ms": *\([0-9.]*\).*/\1/p' "$work/plan.json" | head -1)
+    "$bin/fleet" plan --map "$map" --scen "$scen" --agents "$n" --out "$work/plan.json" >/dev/null 2>&1 || true
+    plan_ms=$(sed -n 's/.*"planning_ms": *\([0-9.]*\).*/\1/p' "$work/plan.json" | head -1)
     set +e
-    "$bin/fleet" up "$config" --speed "$speed" --timings "$work/t.json" --summary "$work/s.json" 2>"$work/err"
+    FLEET_RUN_DIR="$work/runs" "$bin/fleet" up "$config" --speed "$speed" --timeout "$timeout" \
+        --timings "$work/t.json" --summary "$work/s.json" 2>"$work/err"
     code=$?
     set -e
-    echo "{\"robots\": $n, \"exit\": $code, \"in_process_plan_ms\": $plan_ms, \"timings\": $(tr -d '\n ' < "$work/t.json"), \"summary\": $(tr -d '\n ' < "$work/s.json")}"
+    if [ ! -s "$work/t.json" ] || [ ! -s "$work/s.json" ]; then
+        echo "bench-runtime: $n robots: fleet up exited $code without its outputs:" >&2
+        tail -5 "$work/err" >&2
+        continue
+    fi
+    echo "{\"robots\": $n, \"map\": \"$(basename "$map")\", \"exit\": $code, \"in_process_plan_ms\": ${plan_ms:-null}, \"timings\": $(tr -d '\n ' < "$work/t.json"), \"summary\": $(tr -d '\n ' < "$work/s.json")}"
 done

@@ -30,6 +30,10 @@ pub struct UpArgs {
     /// Write the run as an MCAP file here, with Foxglove's schemas (docs/MCAP.md).
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
+    /// Write what happens in the run here, one JSON object a line (started, joined, planned,
+    /// moving, lost, generation, rejoined, arrived, collision, died, clock, over).
+    #[arg(long, value_name = "FILE")]
+    pub events: Option<PathBuf>,
     /// Name the run (its iceoryx2 namespace); default: a fresh unique name.
     #[arg(long)]
     pub run: Option<String>,
@@ -159,9 +163,15 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
             "--mcap needs a file (an MCAP file is written with seeks, not to a pipe)".to_string(),
         ));
     }
-    for path in [&args.summary, &args.trace, &args.timings, &args.mcap]
-        .into_iter()
-        .flatten()
+    for path in [
+        &args.summary,
+        &args.trace,
+        &args.timings,
+        &args.mcap,
+        &args.events,
+    ]
+    .into_iter()
+    .flatten()
     {
         crate::check_output_file(path).map_err(CliError::Usage)?;
     }
@@ -201,6 +211,7 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
             .or_else(|| scratch_trace.as_ref().map(|f| f.0.clone())),
         run: args.run.clone(),
         run_dir: args.run_dir.clone(),
+        events: args.events.clone(),
         planning_args: planning_args(&args.planning)?,
         timeout: Duration::from_secs_f64(args.timeout),
         progress: true,

@@ -41,14 +41,27 @@ pub fn dependencies(mine: &[CellIndex], others: &[Option<&[CellIndex]>]) -> Vec<
     // Who visits this robot's cells, and when, in one pass over the other paths (each path
     // once, instead of once per step of this one: with 256 robots that scan was a robot's
     // largest cost when execution begins, and every robot begins at the same moment).
+    // A bit per cell up to this robot's largest says whether the cell is one of its own, so
+    // that the cells of a thousand other paths are each a bit test, and only the few it
+    // shares a map lookup.
     let mut visits: FxHashMap<CellIndex, Vec<(usize, usize)>> = FxHashMap::default();
+    let top = mine.iter().copied().max().unwrap_or(0) as usize;
+    let mut own = vec![0u64; top / 64 + 1];
     for &c in mine {
         visits.entry(c).or_default();
+        own[c as usize / 64] |= 1 << (c % 64);
     }
+    let is_own = |c: CellIndex| {
+        let c = c as usize;
+        c <= top && own[c / 64] & (1 << (c % 64)) != 0
+    };
     for (r, path) in others.iter().enumerate() {
         let Some(path) = path else { continue };
-        for (t, c) in path.iter().enumerate() {
-            if let Some(v) = visits.get_mut(c) {
+        for (t, &c) in path.iter().enumerate() {
+            if !is_own(c) {
+                continue;
+            }
+            if let Some(v) = visits.get_mut(&c) {
                 v.push((r, t));
             }
         }

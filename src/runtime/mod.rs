@@ -40,6 +40,8 @@ pub enum RuntimeError {
     },
     #[error("robot {robot}: its path publisher had no sample free; the path could not go out")]
     PathNotSent { robot: usize },
+    #[error("{0}")]
+    Limit(String),
     #[error("the run did not end within {seconds:.0} s of sim time")]
     SimTimeLimit { seconds: f64 },
     #[error("{}: cannot write the {what}", path.display())]

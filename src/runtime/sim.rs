@@ -302,6 +302,10 @@ struct Simulator<'b> {
     last_connect: Option<Instant>,
     last_process_check: Option<Instant>,
     news: WorldNews,
+    /// Something a robot acts on changed since the last world sample (a driver, a loss, a
+    /// generation, the final plan, a rejoin, the clock, the run's end): the next pass sends
+    /// one. Other passes (most of them: every report wakes the simulator) build none.
+    news_pending: bool,
     liveness: Liveness,
     rejections: Rejections,
     states: Vec<RobotState>,
@@ -348,6 +352,7 @@ impl<'b> Simulator<'b> {
             last_connect: None,
             last_process_check: None,
             news: WorldNews::default(),
+            news_pending: true,
             liveness: Liveness {
                 silence: Silence {
                     failure_timeout: options.failure_timeout,
@@ -432,6 +437,7 @@ impl<'b> Simulator<'b> {
         if t.owner == 0 && !t.lost {
             // The first process heard for a body nobody drives drives it.
             t.owner = pid;
+            self.news_pending = true;
             tracing::info!(robot = r + 1, process = pid, "robot announced itself");
         }
         if t.owner != pid {
@@ -532,6 +538,7 @@ impl<'b> Simulator<'b> {
                     }
                     self.record(r, &path.cells);
                     self.schedule_dirty = true;
+                    self.news_pending = true;
                 }
                 Err(e) => {
                     tracing::info!(robot = r + 1, reason = %e, "a rejoin path was not taken; it plans again")
@@ -663,6 +670,7 @@ impl<'b> Simulator<'b> {
         self.host
             .begin_generation(self.generation, members, frozen, self.generation_start_s);
         self.schedule_dirty = true;
+        self.news_pending = true;
         self.rings.clear();
     }
 
@@ -735,6 +743,7 @@ impl<'b> Simulator<'b> {
         });
         if planned {
             self.running = true;
+            self.news_pending = true;
             // The robots answer the first running sample; the grace counts from it.
             self.last_step = Instant::now();
             self.pace = Pace::start(self.interval, self.last_step);
@@ -763,6 +772,7 @@ impl<'b> Simulator<'b> {
         });
         if finished {
             self.over_since = Some(Instant::now());
+            self.news_pending = true;
         }
     }
 
@@ -857,6 +867,7 @@ impl<'b> Simulator<'b> {
         if self.schedule_dirty {
             return Ok(());
         }
+        self.news_pending = true;
         let h = &mut self.header;
         h.schedule_version = self.host.version();
         h.schedule_epoch = self.host.stamp().epoch;
@@ -883,6 +894,9 @@ impl<'b> Simulator<'b> {
         let hold_due = self
             .last_publish
             .is_none_or(|t| t.elapsed() >= HOLD_PUBLISH);
+        if !(stepped || hold_due || self.news_pending) {
+            return Ok(());
+        }
         self.fill_states();
         let clearance = self.world.min_clearance_m();
         let mut flags = WorldFlags::empty();
@@ -903,15 +917,12 @@ impl<'b> Simulator<'b> {
             generation: self.generation,
             ..self.header
         };
-        let news = self.news.is_news(&self.header, &self.states);
-        if !(stepped || hold_due || news) {
-            return Ok(());
-        }
         if !self.world_out.offer_slice(self.header, &self.states)? {
             // Readers hold every sample of the pool: the next pass sends.
             return Ok(());
         }
         self.last_publish = Some(Instant::now());
+        self.news_pending = false;
         if self.news.wakes(&self.header, &self.states) {
             self.world_out.notify()?;
         }

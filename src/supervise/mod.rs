@@ -7,6 +7,8 @@
 //! dropped, so no process outlives the supervisor, also on an error path.
 
 mod children;
+mod events;
+mod limits;
 mod summary;
 mod terminal;
 
@@ -37,6 +39,8 @@ pub struct UpOptions {
     pub trace: Option<PathBuf>,
     /// The run's name (its namespace); a fresh unique one when `None`.
     pub run: Option<String>,
+    /// Write the run's events here (JSON lines, see [`events`]).
+    pub events: Option<PathBuf>,
     /// Where the run folders are (default [`crate::bus::DEFAULT_RUN_BASE`]); passed on to
     /// every process.
     pub run_dir: Option<std::path::PathBuf>,
@@ -76,6 +80,7 @@ impl UpOptions {
             speed: 1.0,
             trace: None,
             run: None,
+            events: None,
             run_dir: None,
             planning_args: Vec::new(),
             timeout: Duration::from_secs(600),
@@ -110,6 +115,24 @@ pub struct Timings {
     /// Open file descriptors per robot process once all had planned.
     pub fds_mean: f64,
     pub fds_max: u64,
+    /// The simulator's open file descriptors then.
+    pub sim_fds: u64,
+    /// The run's files in /dev/shm then.
+    pub shm_files: usize,
+    /// How far the machine's available memory (MemAvailable) fell below what it was before
+    /// the run, at its lowest while the run lasted, MB.
+    pub memory_drop_mb: f64,
+    /// Spawn of the first robot to every robot done (arrived, no path, or lost).
+    pub all_done_ms: f64,
+}
+
+/// The machine's available memory (`MemAvailable` of /proc/meminfo), kB.
+fn mem_available_kb() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    text.lines()
+        .find_map(|l| l.strip_prefix("MemAvailable:"))
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|kb| kb.parse().ok())
 }
 
 /// How the run ended, besides the summary.
@@ -135,8 +158,8 @@ pub fn fresh_run_name() -> String {
 
 /// What the supervisor sees of the run on the bus: every robot's phase (which the world
 /// sample relays), the clock, and the moments the benchmark times are taken at.
-#[derive(Debug)]
 struct Watch {
+    events: events::EventLog,
     phases: Vec<Option<Phase>>,
     sim_time_s: f64,
     run_over: bool,
@@ -149,8 +172,9 @@ struct Watch {
 }
 
 impl Watch {
-    fn new(robots: usize) -> Self {
+    fn new(robots: usize, events: events::EventLog) -> Self {
         Self {
+            events,
             phases: vec![None; robots],
             sim_time_s: 0.0,
             run_over: false,
@@ -172,6 +196,7 @@ impl Watch {
             }
             self.sim_time_s = h.sim_time_s;
             self.run_over |= h.run_over();
+            self.events.world(h, robots);
             for (slot, r) in self.phases.iter_mut().zip(robots) {
                 *slot = r.phase().filter(|_| r.owner != 0 || r.is_lost());
             }
@@ -192,12 +217,14 @@ pub fn up(
     options: &UpOptions,
 ) -> Result<(Summary, Ending, Timings), RuntimeError> {
     let started = Instant::now();
+    let n = scenario.robots.len();
+    limits::raise_file_limit(n)?;
+    limits::check_shm_space(n, scenario.grid.len())?;
     let run = options.run.clone().unwrap_or_else(fresh_run_name);
     let ns = RunNamespace::for_run(&run, options.run_dir.as_deref())?;
     // Whatever happens below, the run's files go when this guard does (children first).
     let _cleanup = NamespaceGuard(ns.clone());
     let config = ns.enter()?;
-    let n = scenario.robots.len();
     let shape = RunShape::new(n, &scenario.grid);
     let bus = Bus::<Ipc>::join(&config, "supervisor", shape, Role::Watcher)?;
     let world_in = bus.world_inlet()?;
@@ -255,9 +282,24 @@ pub fn up(
         children.spawn(&robot_name(robot.id), &mut robot_command(robot.id))?;
     }
     let mut restarts = vec![0u32; n];
+    let mut started_events: Vec<(usize, u32)> = children
+        .pids("fleet-robot ")
+        .into_iter()
+        .filter_map(|(name, pid)| Some((robot_id(&name)?, pid)))
+        .collect();
     tracing::info!(run = %run, robots = n, "spawned the simulator and the robots");
 
-    let mut watch = Watch::new(n);
+    let events =
+        events::EventLog::create(options.events.as_deref(), started).map_err(|source| {
+            RuntimeError::Output {
+                path: options.events.clone().unwrap_or_default(),
+                what: "events",
+                source,
+            }
+        })?;
+    let mut watch = Watch::new(n, events);
+    let available_before = mem_available_kb();
+    let mut available_least = available_before;
     let mut ending = Ending::Completed;
     let mut timings = Timings {
         robots: n,
@@ -269,7 +311,25 @@ pub fn up(
         None,
         Duration::from_millis(100),
         |_| -> Result<Flow, RuntimeError> {
+            for (id, pid) in started_events.drain(..) {
+                let restart = restarts[id - 1];
+                watch.events.write(
+                    "started",
+                    Some(id - 1),
+                    serde_json::json!({ "pid": pid, "restart": restart }),
+                );
+            }
             watch.take(&world_in)?;
+            if options.gate {
+                available_least = available_least.min(mem_available_kb());
+            }
+            let all_done = watch
+                .phases
+                .iter()
+                .all(|p| p.is_some_and(|p| p.is_final() || p == Phase::Lost));
+            if all_done && timings.all_done_ms == 0.0 {
+                timings.all_done_ms = spawned.elapsed().as_secs_f64() * 1e3;
+            }
             let all_planned = watch
                 .phases
                 .iter()
@@ -286,20 +346,27 @@ pub fn up(
                 timings.private_kib_mean = mean(|m| m.private_kib);
                 timings.fds_mean = mean(|m| m.fds);
                 timings.fds_max = memory.iter().map(|m| m.fds).max().unwrap_or(0);
+                timings.sim_fds = children
+                    .pids("fleet-sim")
+                    .first()
+                    .map_or(0, |(_, pid)| ProcessMemory::of(*pid).map_or(0, |m| m.fds));
+                timings.shm_files = ns.shm_files().len();
             }
             progress.show(&watch.phases, watch.sim_time_s);
             let mut died = false;
             for (name, status) in children.newly_exited() {
-                let Some(id) = name
-                    .strip_prefix("fleet-robot ")
-                    .and_then(|i| i.parse::<usize>().ok())
-                else {
+                let Some(id) = robot_id(&name) else {
                     continue;
                 };
                 if status.success() || watch.run_over {
                     continue;
                 }
                 died = true;
+                watch.events.write(
+                    "died",
+                    Some(id - 1),
+                    serde_json::json!({ "status": status.to_string() }),
+                );
                 let r = id - 1;
                 let allowed = options.restart == RestartPolicy::OnFailure
                     && restarts[r] < options.max_restarts;
@@ -307,6 +374,9 @@ pub fn up(
                     restarts[r] += 1;
                     tracing::warn!(robot = id, status = %status, restart = restarts[r], "a robot process died; starting it again");
                     children.spawn(&name, &mut robot_command(id))?;
+                    if let Some((_, pid)) = children.pids(&name).last() {
+                        started_events.push((id, *pid));
+                    }
                 } else {
                     tracing::warn!(robot = id, status = %status, "a robot process died; not restarting it");
                 }
@@ -337,6 +407,9 @@ pub fn up(
         // SIGINT or SIGTERM sent to the supervisor alone reaches no child: pass it on to
         // all, so each leaves by itself and removes its own files.
         children.interrupt_all();
+    }
+    if let (Some(before), Some(least)) = (available_before, available_least) {
+        timings.memory_drop_mb = before.saturating_sub(least) as f64 / 1e3;
     }
     if let Some(connected) = watch.all_connected {
         timings.all_connected_ms = connected.saturating_duration_since(spawned).as_secs_f64() * 1e3;
@@ -384,6 +457,11 @@ pub fn up(
 /// The supervisor's name of robot `id`'s process.
 fn robot_name(id: usize) -> String {
     format!("fleet-robot {id}")
+}
+
+/// The robot id of a supervisor's name of a robot process.
+fn robot_id(name: &str) -> Option<usize> {
+    name.strip_prefix("fleet-robot ")?.parse().ok()
 }
 
 fn absolute(path: &Path) -> PathBuf {
