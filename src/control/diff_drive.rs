@@ -6,8 +6,7 @@
 //! (which computes wheel speeds) and the simulator (which integrates them) use this one type,
 //! so the convention cannot drift between them.
 
-use crate::map::BodyParams;
-
+use super::params::BodyParams;
 use super::pose::{wrap_angle_rad, Pose};
 use super::ControlError;
 
@@ -49,8 +48,7 @@ pub struct DiffDrive {
     max_wheel_speed_rad_s: f64,
 }
 
-/// The caller guarantees positive, finite parameters, as [`crate::map::parse_scenario`]
-/// checks them; use [`DiffDrive::new`] for values from elsewhere.
+/// The caller guarantees positive, finite parameters, as [`BodyParams::check`] does; use [`DiffDrive::new`] for values from elsewhere.
 impl From<&BodyParams> for DiffDrive {
     fn from(body: &BodyParams) -> Self {
         Self {

@@ -12,12 +12,14 @@
 //! (-π, π]. In this frame the usual unicycle equations x' = v cos θ, y' = v sin θ, θ' = ω hold.
 
 mod diff_drive;
+mod params;
 mod pid;
 mod plan_follower;
 mod pose;
 mod tracker;
 
 pub use diff_drive::{DiffDrive, WheelSpeeds};
+pub use params::{check_pace, BodyParams, ControllerGains, Limits, ParamError, MIN_TICKS_PER_STEP};
 pub use pid::{Pid, PidTerms};
 pub use plan_follower::{PlanFollower, DEFAULT_TRAVEL_FRACTION};
 pub use pose::{cell_centre_m, cell_containing, hold_point_m, wrap_angle_rad, Pose};
@@ -41,7 +43,7 @@ pub enum ControlError {
 #[cfg(test)]
 mod closed_loop_tests {
     use super::*;
-    use crate::map::{BodyParams, Cell, ControllerGains};
+    use crate::map::Cell;
 
     /// Distance from `p` to the segment a–b.
     fn to_segment_m(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {

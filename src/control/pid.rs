@@ -1,7 +1,7 @@
 //! The study's PID: W = Kp·e + Ki·Σe + Kd·de/dt, with the sum taken as the time integral
 //! ∫e dt so that the gains mean the same at any control rate.
 
-use crate::map::ControllerGains;
+use super::params::ControllerGains;
 
 /// The three terms of the last output, for logs and tests.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

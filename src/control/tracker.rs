@@ -7,9 +7,8 @@
 
 use std::f64::consts::FRAC_PI_3;
 
-use crate::map::{BodyParams, ControllerGains};
-
 use super::diff_drive::{DiffDrive, WheelSpeeds};
+use super::params::{BodyParams, ControllerGains};
 use super::pid::Pid;
 use super::pose::{wrap_angle_rad, Pose};
 

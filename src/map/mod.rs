@@ -17,9 +17,11 @@ pub use grid::{Cell, CellIndex, Grid, NO_CELL};
 #[cfg(test)]
 pub(crate) use movingai::test_grid;
 pub use movingai::{parse_map, parse_scen, read_map, read_scen};
+// Until src/robot imports them from `control`, where they now live.
+pub use crate::control::{BodyParams, ControllerGains};
 pub use scenario::{
-    parse_scenario, read_scenario, BodyParams, ControllerGains, MapSource, RobotSpec, Scenario,
-    ScriptedObstacle, Waypoint, DEFAULT_SCENARIO_NAME, DEFAULT_SCENARIO_TOML, MAX_OBSTACLE_STEPS,
+    parse_scenario, read_scenario, MapSource, RobotSpec, Scenario, ScriptedObstacle, Waypoint,
+    DEFAULT_SCENARIO_NAME, DEFAULT_SCENARIO_TOML, MAX_OBSTACLE_STEPS,
 };
 
 /// One robot's job: go from `start` to `goal` and stay there.

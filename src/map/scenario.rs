@@ -35,6 +35,8 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 use toml::Spanned;
 
+use crate::control::{check_pace, BodyParams, ControllerGains};
+
 use super::movingai::check_task;
 use super::{Cell, Grid, MapError, Task};
 
@@ -42,56 +44,6 @@ use super::{Cell, Grid, MapError, Task};
 /// whose routes cross (configs/maze1.toml, compiled in).
 pub const DEFAULT_SCENARIO_NAME: &str = "configs/maze1.toml";
 pub const DEFAULT_SCENARIO_TOML: &str = include_str!("../../configs/maze1.toml");
-
-/// Physical parameters of a differential-drive robot body.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct BodyParams {
-    /// Radius of the body's disc; two bodies collide when their centres are closer than the
-    /// sum of their radii.
-    pub radius_m: f64,
-    pub wheel_radius_m: f64,
-    /// Distance between the two wheels.
-    pub axle_length_m: f64,
-    /// Each wheel's speed is clamped to this magnitude.
-    pub max_wheel_speed_rad_s: f64,
-}
-
-impl Default for BodyParams {
-    fn default() -> Self {
-        Self {
-            radius_m: 0.3,
-            wheel_radius_m: 0.05,
-            axle_length_m: 0.3,
-            max_wheel_speed_rad_s: 40.0,
-        }
-    }
-}
-
-/// Heading PID gains (the study's W = Kp·e + Ki·Σe + Kd·de/dt) and the control rate.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ControllerGains {
-    pub kp: f64,
-    pub ki: f64,
-    pub kd: f64,
-    /// Wheel commands per simulated second.
-    pub control_hz: f64,
-}
-
-impl Default for ControllerGains {
-    fn default() -> Self {
-        // Tuned on the kinematic body (src/control tests): with no inertia to damp, a
-        // derivative term only slows the turn, so Kd stays small; Kp·dt = 0.5 at 20 Hz
-        // stays stable (lightly damped) with a tick of pose delay.
-        Self {
-            kp: 10.0,
-            ki: 0.0,
-            kd: 0.05,
-            control_hz: 20.0,
-        }
-    }
-}
 
 /// Where the map of a scenario came from; a solution records it so that a figure can be drawn
 /// without naming the map again.
@@ -389,56 +341,24 @@ pub fn parse_scenario(text: &str, origin: &str, dir: &Path) -> Result<Scenario, 
         });
     }
 
-    let body = match raw.body {
-        Some(b) => {
-            let span = b.span();
-            let b = b.into_inner();
-            let ok = [
-                b.radius_m,
-                b.wheel_radius_m,
-                b.axle_length_m,
-                b.max_wheel_speed_rad_s,
-            ]
-            .iter()
-            .all(|v| v.is_finite() && *v > 0.0);
-            if !ok {
-                return Err(error(
-                    span.start,
-                    "every [body] value must be a positive number".to_string(),
-                ));
-            }
-            if b.radius_m >= 0.5 * cell_m {
-                return Err(error(
-                    span.start,
-                    format!(
-                        "radius_m {} does not fit in a cell of {cell_m} m (it must be under half)",
-                        b.radius_m
-                    ),
-                ));
-            }
-            b
-        }
-        None => BodyParams::default(),
+    let table_error = |table: &str, span: std::ops::Range<usize>, e: crate::control::ParamError| {
+        error(span.start, format!("[{table}] {e}"))
     };
-    let controller = match raw.controller {
-        Some(c) => {
-            let span = c.span();
-            let c = c.into_inner();
-            let ok = [c.kp, c.ki, c.kd]
-                .iter()
-                .all(|v| v.is_finite() && *v >= 0.0)
-                && c.control_hz.is_finite()
-                && c.control_hz > 0.0;
-            if !ok {
-                return Err(error(
-                    span.start,
-                    "[controller] gains must be 0 or more and control_hz positive".to_string(),
-                ));
-            }
-            c
-        }
-        None => ControllerGains::default(),
+    let (body, body_span) = match raw.body {
+        Some(b) => (*b.get_ref(), b.span()),
+        None => (BodyParams::default(), map_span.clone()),
     };
+    body.check(cell_m)
+        .map_err(|e| table_error("body", body_span.clone(), e))?;
+    let (controller, controller_span) = match raw.controller {
+        Some(c) => (*c.get_ref(), c.span()),
+        None => (ControllerGains::default(), map_span.clone()),
+    };
+    controller
+        .check()
+        .map_err(|e| table_error("controller", controller_span, e))?;
+    check_pace(&body, &controller, step_s, cell_m)
+        .map_err(|e| table_error("body", body_span, e))?;
 
     let mut obstacles: Vec<ScriptedObstacle> = Vec::new();
     let mut scripted_steps = 0;

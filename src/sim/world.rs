@@ -417,7 +417,7 @@ mod tests {
 
     /// Wheel speeds for a straight drive at `v_m_s` (negative backs up).
     fn straight(v_m_s: f64) -> WheelSpeeds {
-        DiffDrive::from(&crate::map::BodyParams::default()).wheels_for(v_m_s, 0.0)
+        DiffDrive::from(&crate::control::BodyParams::default()).wheels_for(v_m_s, 0.0)
     }
 
     /// Runs `seconds` in 0.05 s ticks, commanding each robot its wheels every tick.
