@@ -4,12 +4,12 @@
 //! `status` step reached. A robot that is late therefore costs time, never a collision.
 
 use crate::control::{
-    cell_centre_m, wrap_angle_rad, ControlError, PlanFollower, Pose, Target, TrackerSettings,
-    WaypointTracker, WheelSpeeds,
+    cell_centre_m, wrap_angle_rad, BodyParams, ControlError, ControllerGains, PlanFollower, Pose,
+    Target, TrackerSettings, WaypointTracker, WheelSpeeds,
 };
 use rustc_hash::FxHashMap;
 
-use crate::map::{BodyParams, CellIndex, ControllerGains, Grid};
+use crate::map::{CellIndex, Grid};
 
 /// Who must have reached which step of their path before this robot may start a move.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
