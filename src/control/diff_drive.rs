@@ -6,8 +6,10 @@
 //! (which computes wheel speeds) and the simulator (which integrates them) use this one type,
 //! so the convention cannot drift between them.
 
+use nalgebra::{Isometry2, Vector2};
+
 use super::params::BodyParams;
-use super::pose::{wrap_angle_rad, Pose};
+use super::pose::Pose;
 use super::ControlError;
 
 /// Wheel angular speeds; positive drives the body forward.
@@ -154,24 +156,21 @@ impl DiffDrive {
     pub fn integrate(&self, pose: Pose, wheels: WheelSpeeds, dt_s: f64) -> Pose {
         let (v_m_s, omega_rad_s) = self.body_velocity(wheels);
         let turn_rad = omega_rad_s * dt_s;
-        let theta = pose.heading_rad;
-        // Below this the arc formula loses precision to cancellation; the second-order
-        // midpoint rule is then exact to far below a nanometre.
-        let (dx_m, dy_m) = if turn_rad.abs() < 1e-9 {
-            let mid = theta + turn_rad / 2.0;
-            (v_m_s * dt_s * mid.cos(), v_m_s * dt_s * mid.sin())
+        // The move in the body's frame at the start: along the chord of the arc, which
+        // leaves at half the turn. Below this turn the arc's radius v/ω loses precision to
+        // cancellation, and the chord of a line is the line.
+        let chord_m: Vector2<f64> = if turn_rad.abs() < 1e-9 {
+            let half = turn_rad / 2.0;
+            Vector2::new(half.cos(), half.sin()) * (v_m_s * dt_s)
         } else {
             let radius_m = v_m_s / omega_rad_s;
-            (
-                radius_m * ((theta + turn_rad).sin() - theta.sin()),
-                -radius_m * ((theta + turn_rad).cos() - theta.cos()),
-            )
+            Vector2::new(turn_rad.sin(), 1.0 - turn_rad.cos()) * radius_m
         };
-        Pose::new(
-            pose.x_m + dx_m,
-            pose.y_m + dy_m,
-            wrap_angle_rad(theta + turn_rad),
-        )
+        let mut moved = pose.in_world * Isometry2::new(chord_m, turn_rad);
+        // Products of unit complex numbers drift off the unit circle by a rounding error
+        // each; over a long run that would scale every later move.
+        moved.rotation.renormalize_fast();
+        Pose { in_world: moved }
     }
 }
 
@@ -196,7 +195,7 @@ mod tests {
         assert!(close(w.left_rad_s, w.right_rad_s));
         let p = d.integrate(Pose::new(1.0, 2.0, FRAC_PI_2), w, 0.5);
         // Heading +π/2 points down the rows (+y).
-        assert!(close(p.x_m, 1.0) && close(p.y_m, 2.5) && close(p.heading_rad, FRAC_PI_2));
+        assert!(close(p.x_m(), 1.0) && close(p.y_m(), 2.5) && close(p.heading_rad(), FRAC_PI_2));
     }
 
     #[test]
@@ -209,7 +208,7 @@ mod tests {
             "a turn toward +y runs the left wheel forward"
         );
         let p = d.integrate(Pose::new(1.0, 1.0, 0.0), w, 0.25);
-        assert!(close(p.x_m, 1.0) && close(p.y_m, 1.0) && close(p.heading_rad, 0.5));
+        assert!(close(p.x_m(), 1.0) && close(p.y_m(), 1.0) && close(p.heading_rad(), 0.5));
         assert_eq!(d.body_velocity(w), (0.0, 2.0));
     }
 
@@ -219,20 +218,34 @@ mod tests {
         // Radius 1 m: a quarter circle from (0, 0) heading +x ends at (1, 1) heading +y.
         let w = d.wheels_for(1.0, 1.0);
         let p = d.integrate(Pose::new(0.0, 0.0, 0.0), w, FRAC_PI_2);
-        assert!(close(p.x_m, 1.0) && close(p.y_m, 1.0) && close(p.heading_rad, FRAC_PI_2));
+        assert!(close(p.x_m(), 1.0) && close(p.y_m(), 1.0) && close(p.heading_rad(), FRAC_PI_2));
         // Many small steps land on the same point as one big one.
         let mut q = Pose::new(0.0, 0.0, 0.0);
         for _ in 0..1000 {
             q = d.integrate(q, w, FRAC_PI_2 / 1000.0);
         }
-        assert!((q.x_m - p.x_m).abs() < 1e-9 && (q.y_m - p.y_m).abs() < 1e-9);
+        assert!(q.distance_m(p.position_m()) < 1e-9);
+    }
+
+    #[test]
+    fn a_long_turn_keeps_the_rotation_a_rotation() {
+        let d = body();
+        let w = d.wheels_for(0.5, 3.0);
+        let mut p = Pose::new(0.0, 0.0, 0.0);
+        for _ in 0..200_000 {
+            p = d.integrate(p, w, 0.01);
+        }
+        assert!((p.in_world.rotation.norm() - 1.0).abs() < 1e-12);
+        // 2000 s on a circle of radius 1/6 m round (0, 1/6): still on it.
+        let centre_m = nalgebra::Point2::new(0.0, 0.5 / 3.0);
+        assert!((p.distance_m(centre_m) - 0.5 / 3.0).abs() < 1e-9, "{p:?}");
     }
 
     #[test]
     fn heading_is_normalised() {
         let d = body();
         let p = d.integrate(Pose::new(0.0, 0.0, 3.0), d.wheels_for(0.0, 1.0), 1.0);
-        assert!(close(p.heading_rad, 4.0 - 2.0 * PI));
+        assert!(close(p.heading_rad(), 4.0 - 2.0 * PI));
     }
 
     #[test]

@@ -44,17 +44,18 @@ pub enum ControlError {
 mod closed_loop_tests {
     use super::*;
     use crate::map::Cell;
+    use nalgebra::{Point2, Vector2};
 
     /// Distance from `p` to the segment a–b.
-    fn to_segment_m(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
-        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-        let length2 = dx * dx + dy * dy;
+    fn to_segment_m(p: Point2<f64>, a: Point2<f64>, b: Point2<f64>) -> f64 {
+        let along: Vector2<f64> = b - a;
+        let length2 = along.norm_squared();
         let s = if length2 == 0.0 {
             0.0
         } else {
-            (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / length2).clamp(0.0, 1.0)
+            ((p - a).dot(&along) / length2).clamp(0.0, 1.0)
         };
-        (p.0 - (a.0 + s * dx)).hypot(p.1 - (a.1 + s * dy))
+        nalgebra::distance(&p, &(a + along * s))
     }
 
     #[test]
@@ -80,7 +81,7 @@ mod closed_loop_tests {
         let mut follower = PlanFollower::new(cells.clone(), t0_s, step_s, cell_m).unwrap();
         let mut tracker = WaypointTracker::new(&body, &gains, TrackerSettings::default());
         let drive = DiffDrive::from(&body);
-        let centres: Vec<(f64, f64)> = cells.iter().map(|c| cell_centre_m(*c, cell_m)).collect();
+        let centres: Vec<Point2<f64>> = cells.iter().map(|c| cell_centre_m(*c, cell_m)).collect();
         let mut pose = Pose::at_cell(cells[0], cell_m);
         let mut worst_off_path_m: f64 = 0.0;
         let mut worst_on_time_m: f64 = 0.0;

@@ -174,18 +174,15 @@ impl PlanFollower {
         };
         if progress < 1.0 {
             let from_m = cell_centre_m(self.cells[self.step - 1], self.cell_m);
-            return Target::point((
-                from_m.0 + (to_m.0 - from_m.0) * progress,
-                from_m.1 + (to_m.1 - from_m.1) * progress,
-            ));
+            return Target::point(from_m + (to_m - from_m) * progress);
         }
         let here = self.cells[self.step];
         let facing_rad = self.cells[self.step..]
             .iter()
             .find(|c| **c != here)
             .map(|next| {
-                let next_m = cell_centre_m(*next, self.cell_m);
-                (next_m.1 - to_m.1).atan2(next_m.0 - to_m.0)
+                let move_m = cell_centre_m(*next, self.cell_m) - to_m;
+                move_m.y.atan2(move_m.x)
             });
         Target {
             point_m: to_m,
@@ -216,14 +213,16 @@ impl PlanFollower {
 mod tests {
     use std::f64::consts::FRAC_PI_2;
 
+    use nalgebra::Point2;
+
     use super::*;
 
     fn cells(list: &[(u32, u32)]) -> Vec<Cell> {
         list.iter().map(|&(x, y)| Cell::new(x, y)).collect()
     }
 
-    fn close(a: (f64, f64), b: (f64, f64)) -> bool {
-        (a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9
+    fn close(a: Point2<f64>, b: (f64, f64)) -> bool {
+        (a - Point2::new(b.0, b.1)).norm() < 1e-9
     }
 
     #[test]

@@ -7,6 +7,8 @@
 
 use std::f64::consts::FRAC_PI_3;
 
+use nalgebra::Point2;
+
 use super::diff_drive::{DiffDrive, WheelSpeeds};
 use super::params::{BodyParams, ControllerGains};
 use super::pid::Pid;
@@ -47,7 +49,7 @@ impl Default for TrackerSettings {
 /// Where the tracker should go, and optionally which way to face once there.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Target {
-    pub point_m: (f64, f64),
+    pub point_m: Point2<f64>,
     /// When set, a body that has reached `point_m` turns in place to this heading. The plan
     /// follower sets it to the direction of the next move while the body waits on a cell,
     /// so it leaves on time instead of turning first and lagging behind its schedule.
@@ -55,7 +57,7 @@ pub struct Target {
 }
 
 impl Target {
-    pub const fn point(point_m: (f64, f64)) -> Self {
+    pub const fn point(point_m: Point2<f64>) -> Self {
         Self {
             point_m,
             facing_rad: None,
@@ -120,7 +122,7 @@ impl WaypointTracker {
 
     /// Wheel speeds that move the body at `pose` toward `target_m`, for a control period of
     /// `dt_s`. Stops within the arrive tolerance; a non-finite pose or target stops.
-    pub fn command(&mut self, pose: Pose, target_m: (f64, f64), dt_s: f64) -> WheelSpeeds {
+    pub fn command(&mut self, pose: Pose, target_m: Point2<f64>, dt_s: f64) -> WheelSpeeds {
         self.command_target(pose, Target::point(target_m), dt_s)
     }
 
@@ -135,16 +137,16 @@ impl WaypointTracker {
         // Derivative on the measured heading, not on the error: the bearing to the target
         // jumps when the target moves on to the next cell, and that jump must not kick.
         let heading_rate_rad_s = match self.previous_heading_rad {
-            Some(previous) if dt_s > 0.0 => wrap_angle_rad(pose.heading_rad - previous) / dt_s,
+            Some(previous) if dt_s > 0.0 => wrap_angle_rad(pose.heading_rad() - previous) / dt_s,
             _ => 0.0,
         };
-        self.previous_heading_rad = Some(pose.heading_rad);
+        self.previous_heading_rad = Some(pose.heading_rad());
 
         if distance_m <= self.settings.arrive_tolerance_m {
             let facing_error_rad = target
                 .facing_rad
                 .filter(|f| f.is_finite())
-                .map(|f| wrap_angle_rad(f - pose.heading_rad))
+                .map(|f| wrap_angle_rad(f - pose.heading_rad()))
                 .filter(|e| e.abs() > self.settings.facing_tolerance_rad);
             return match facing_error_rad {
                 Some(error_rad) => {
@@ -162,9 +164,9 @@ impl WaypointTracker {
         }
 
         self.enter(Mode::Drive);
-        let dx_m = target.point_m.0 - pose.x_m;
-        let dy_m = target.point_m.1 - pose.y_m;
-        let error_rad = wrap_angle_rad(dy_m.atan2(dx_m) - pose.heading_rad);
+        // The heading error is the target's bearing as the body sees it.
+        let in_body_m = pose.to_body(target.point_m);
+        let error_rad = in_body_m.y.atan2(in_body_m.x);
         let omega_rad_s = self
             .pid
             .update_with_rate(error_rad, -heading_rate_rad_s, dt_s);
@@ -207,7 +209,7 @@ mod tests {
 
     /// Drives a body toward `target_m` at the default control rate; returns the final pose
     /// and every pose on the way.
-    fn drive_to(start: Pose, target_m: (f64, f64), seconds: f64) -> (Pose, Vec<Pose>) {
+    fn drive_to(start: Pose, target_m: Point2<f64>, seconds: f64) -> (Pose, Vec<Pose>) {
         let mut t = tracker();
         let dt_s = 1.0 / ControllerGains::default().control_hz;
         let mut pose = start;
@@ -227,18 +229,16 @@ mod tests {
         // stay inside cells (1, 1) and (2, 1) (x in [1, 3], y in [1, 2]) all the way.
         for k in 0..16 {
             let heading = -PI + TAU * k as f64 / 16.0 + 0.01;
-            let (end, trail) = drive_to(Pose::new(1.5, 1.5, heading), (2.5, 1.5), 1.5);
-            assert!(
-                end.distance_m((2.5, 1.5)) <= 0.03,
-                "heading {heading}: {end:?}"
-            );
+            let goal_m = Point2::new(2.5, 1.5);
+            let (end, trail) = drive_to(Pose::new(1.5, 1.5, heading), goal_m, 1.5);
+            assert!(end.distance_m(goal_m) <= 0.03, "heading {heading}: {end:?}");
             for p in trail {
                 assert!(
-                    (1.0..=3.0).contains(&p.x_m) && (1.0..=2.0).contains(&p.y_m),
+                    (1.0..=3.0).contains(&p.x_m()) && (1.0..=2.0).contains(&p.y_m()),
                     "heading {heading}: left the cells at {p:?}"
                 );
                 // The body disc itself must not reach into cell (3, 1).
-                assert!(p.x_m + 0.3 <= 3.0 + 1e-9, "overshoot at {p:?}");
+                assert!(p.x_m() + 0.3 <= 3.0 + 1e-9, "overshoot at {p:?}");
             }
         }
     }
@@ -247,7 +247,7 @@ mod tests {
     fn faces_away_turns_in_place_first() {
         let mut t = tracker();
         let pose = Pose::new(0.5, 0.5, PI);
-        let wheels = t.command(pose, (1.5, 0.5), 0.05);
+        let wheels = t.command(pose, Point2::new(1.5, 0.5), 0.05);
         let (v, omega) = t.drive().body_velocity(wheels);
         assert!(v.abs() < 1e-12 && omega.abs() > 1.0, "v {v}, omega {omega}");
     }
@@ -256,11 +256,14 @@ mod tests {
     fn stops_within_the_tolerance_and_faces_when_asked() {
         let mut t = tracker();
         let pose = Pose::new(0.5, 0.5, 0.0);
-        assert_eq!(t.command(pose, (0.51, 0.5), 0.05), WheelSpeeds::STOP);
+        assert_eq!(
+            t.command(pose, Point2::new(0.51, 0.5), 0.05),
+            WheelSpeeds::STOP
+        );
         assert!(t.is_at_target());
         let mut p = pose;
         let target = Target {
-            point_m: (0.5, 0.5),
+            point_m: Point2::new(0.5, 0.5),
             facing_rad: Some(-PI / 2.0),
         };
         for _ in 0..20 {
@@ -269,14 +272,14 @@ mod tests {
             assert!(v.abs() < 1e-12, "facing turns in place");
             p = t.drive().integrate(p, w, 0.05);
         }
-        assert!((p.heading_rad + PI / 2.0).abs() <= 0.03, "{p:?}");
+        assert!((p.heading_rad() + PI / 2.0).abs() <= 0.03, "{p:?}");
         assert_eq!(t.command_target(p, target, 0.05), WheelSpeeds::STOP);
     }
 
     #[test]
     fn a_bad_pose_stops() {
         let mut t = tracker();
-        let w = t.command(Pose::new(f64::NAN, 0.5, 0.0), (1.5, 0.5), 0.05);
+        let w = t.command(Pose::new(f64::NAN, 0.5, 0.0), Point2::new(1.5, 0.5), 0.05);
         assert_eq!(w, WheelSpeeds::STOP);
     }
 }

@@ -1,5 +1,7 @@
 //! What the world reports while it steps.
 
+use nalgebra::Point2;
+
 use crate::trace::TraceEvent;
 
 use super::collision::Contact;
@@ -38,14 +40,14 @@ pub enum SimEventKind {
         first: BodyId,
         second: BodyId,
         /// Midway between the two centres.
-        point_m: (f64, f64),
+        point_m: Point2<f64>,
     },
     /// A body overlapped a wall cell or the map's edge.
     HitWall {
         body: BodyId,
         contact: Contact,
         /// The wall's point closest to the body's centre.
-        point_m: (f64, f64),
+        point_m: Point2<f64>,
     },
     /// The robot's last wheel command grew older than the watchdog timeout: its wheels
     /// were stopped.
@@ -71,7 +73,7 @@ impl SimEvent {
     /// The event as the trace records it (kinds "collision", "watchdog-stop",
     /// "watchdog-release"; robot ids 1-based).
     pub fn to_trace_event(&self) -> TraceEvent {
-        let at = |p: (f64, f64)| format!("({:.3}, {:.3}) m", p.0, p.1);
+        let at = |p: Point2<f64>| format!("({:.3}, {:.3}) m", p.x, p.y);
         let (robot, kind, detail) = match self.kind {
             SimEventKind::BodiesCollided {
                 first,

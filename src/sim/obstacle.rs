@@ -53,24 +53,24 @@ impl ObstacleTrack {
         let last = self.cells.len() - 1;
         let k = steps.floor();
         if k >= last as f64 {
-            let (x_m, y_m) = cell_centre_m(self.cells[last], cell_m);
-            return Pose::new(x_m, y_m, self.headings_rad[last]);
+            return Pose::from_parts(
+                cell_centre_m(self.cells[last], cell_m),
+                self.headings_rad[last],
+            );
         }
         let k_index = k as usize;
         let fraction = steps - k;
         let from = cell_centre_m(self.cells[k_index], cell_m);
         let to = cell_centre_m(self.cells[k_index + 1], cell_m);
-        Pose::new(
-            from.0 + (to.0 - from.0) * fraction,
-            from.1 + (to.1 - from.1) * fraction,
-            self.headings_rad[k_index],
-        )
+        Pose::from_parts(from + (to - from) * fraction, self.headings_rad[k_index])
     }
 }
 
 #[cfg(test)]
 mod tests {
     use std::f64::consts::FRAC_PI_2;
+
+    use nalgebra::Point2;
 
     use super::*;
     use crate::map::Waypoint;
@@ -91,14 +91,18 @@ mod tests {
         };
         let track = ObstacleTrack::new(&obstacle).unwrap();
         let at = |t: f64| track.pose_at(t, 2.0, 0.5);
-        assert_eq!(at(-1.0).position_m(), (0.75, 0.75));
-        assert_eq!(at(1.9).position_m(), (0.75, 0.75), "waits until step 1");
+        assert_eq!(at(-1.0).position_m(), Point2::new(0.75, 0.75));
+        assert_eq!(
+            at(1.9).position_m(),
+            Point2::new(0.75, 0.75),
+            "waits until step 1"
+        );
         let mid = at(3.0);
-        assert!((mid.y_m - 1.0).abs() < 1e-12 && mid.x_m == 0.75);
-        assert!((mid.heading_rad - FRAC_PI_2).abs() < 1e-12);
-        assert_eq!(at(4.0).position_m(), (0.75, 1.25));
-        assert_eq!(at(100.0).position_m(), (0.75, 1.25));
-        assert!((at(100.0).heading_rad - FRAC_PI_2).abs() < 1e-12);
+        assert!((mid.y_m() - 1.0).abs() < 1e-12 && mid.x_m() == 0.75);
+        assert!((mid.heading_rad() - FRAC_PI_2).abs() < 1e-12);
+        assert_eq!(at(4.0).position_m(), Point2::new(0.75, 1.25));
+        assert_eq!(at(100.0).position_m(), Point2::new(0.75, 1.25));
+        assert!((at(100.0).heading_rad() - FRAC_PI_2).abs() < 1e-12);
         assert!(ObstacleTrack::from_cells(Vec::new()).is_none());
     }
 }

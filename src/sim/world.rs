@@ -349,7 +349,7 @@ impl World {
         let reach_m = 2.0 * self.radius_m;
         for (i, &(a, pa)) in bodies.iter().enumerate() {
             for &(b, pb) in &bodies[i + 1..] {
-                let centres_m = (pa.x_m - pb.x_m).hypot(pa.y_m - pb.y_m);
+                let centres_m = pa.distance_m(pb.position_m());
                 self.min_clearance_m = self.min_clearance_m.min(centres_m - reach_m);
                 if centres_m < reach_m {
                     let key = ContactKey::Bodies(a, b);
@@ -358,7 +358,7 @@ impl World {
                         onsets.push(SimEventKind::BodiesCollided {
                             first: a,
                             second: b,
-                            point_m: ((pa.x_m + pb.x_m) / 2.0, (pa.y_m + pb.y_m) / 2.0),
+                            point_m: nalgebra::center(&pa.position_m(), &pb.position_m()),
                         });
                     }
                 }
@@ -393,6 +393,8 @@ impl World {
 #[cfg(test)]
 mod tests {
     use std::path::Path;
+
+    use nalgebra::Point2;
 
     use super::*;
     use crate::map::{parse_scenario, Cell};
@@ -462,7 +464,7 @@ mod tests {
             panic!("{:?}", collisions[0]);
         };
         assert_eq!((first, second), (BodyId::Robot(0), BodyId::Robot(1)));
-        assert!((point_m.0 - 3.5).abs() < 0.02 && (point_m.1 - 1.5).abs() < 1e-9);
+        assert!((point_m.x - 3.5).abs() < 0.02 && (point_m.y - 1.5).abs() < 1e-9);
         assert!((collisions[0].time_s - 1.7).abs() < 0.011);
         assert!(w.min_clearance_m() < -0.5, "they fully overlapped");
         let trace = collisions[0].to_trace_event();
@@ -496,7 +498,7 @@ mod tests {
         .unwrap();
         let mut w = world(&scenario);
         // Turn to face up (−y), then drive off the top edge.
-        w.robot_poses[0].heading_rad = -std::f64::consts::FRAC_PI_2;
+        w.robot_poses[0] = Pose::new(1.5, 0.5, -std::f64::consts::FRAC_PI_2);
         let events = run(&mut w, &[straight(1.0)], 0.5);
         assert!(matches!(
             events[..],
@@ -528,7 +530,7 @@ mod tests {
         // Stopped at the first tick that began more than 0.5 s after the command.
         assert!((events[0].time_s - 0.55).abs() < 1e-9);
         assert!(w.is_stopped_by_watchdog(0));
-        let stopped_x = w.poses()[0].x_m;
+        let stopped_x = w.poses()[0].x_m();
         assert!((stopped_x - 2.05).abs() < 1e-9, "{stopped_x}");
         assert_eq!(w.wheels(0), Some(WheelSpeeds::STOP));
 
@@ -537,7 +539,7 @@ mod tests {
         assert!(w.set_wheels(0, straight(0.5), w.time_s()).unwrap());
         let events = w.step(0.1);
         assert_eq!(events[0].kind, SimEventKind::WatchdogRelease { robot: 0 });
-        assert!((w.poses()[0].x_m - (stopped_x + 0.05)).abs() < 1e-9);
+        assert!((w.poses()[0].x_m() - (stopped_x + 0.05)).abs() < 1e-9);
     }
 
     #[test]
@@ -587,14 +589,14 @@ mod tests {
         // onto the robot standing on (1, 1)? No: it stops one cell short, at (2, 1).
         let scenario = corridor(&[1], "[[obstacles]]\nwaypoints = [[3, 1, 1], [2, 1, 2]]\n");
         let mut w = world(&scenario);
-        assert_eq!(w.obstacle_poses()[0].position_m(), (3.5, 1.5));
+        assert_eq!(w.obstacle_poses()[0].position_m(), Point2::new(3.5, 1.5));
         let events = run(&mut w, &[WheelSpeeds::STOP], 1.5);
         assert!(events.is_empty(), "{events:?}");
         let mid = w.obstacle_poses()[0];
-        assert!((mid.x_m - 3.0).abs() < 1e-9 && mid.y_m == 1.5);
-        assert!((mid.heading_rad - std::f64::consts::PI).abs() < 1e-9);
+        assert!((mid.x_m() - 3.0).abs() < 1e-9 && mid.y_m() == 1.5);
+        assert!((mid.heading_rad() - std::f64::consts::PI).abs() < 1e-9);
         run(&mut w, &[WheelSpeeds::STOP], 1.0);
-        assert_eq!(w.obstacle_poses()[0].position_m(), (2.5, 1.5));
+        assert_eq!(w.obstacle_poses()[0].position_m(), Point2::new(2.5, 1.5));
         assert!((w.min_clearance_m() - 0.4).abs() < 1e-9);
         // Now the robot drives into it.
         let events = run(&mut w, &[straight(1.0)], 0.5);
