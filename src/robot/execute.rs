@@ -199,7 +199,7 @@ impl Execution {
         self.reached as usize + 1 >= self.cells.len() && self.follower.is_finished(now_s)
     }
 
-    fn centre_m(&self, cell: CellIndex) -> (f64, f64) {
+    fn centre_m(&self, cell: CellIndex) -> nalgebra::Point2<f64> {
         let c = crate::map::Cell::new(cell % self.width, cell / self.width);
         cell_centre_m(c, self.cell_m)
     }
@@ -232,7 +232,7 @@ impl Execution {
         // drove up to it (four robots rotating round a 2 x 2 block came within 0.3 mm).
         let faces = |t: Target| {
             t.facing_rad
-                .is_none_or(|f| wrap_angle_rad(f - pose.heading_rad).abs() <= READY_FACING_RAD)
+                .is_none_or(|f| wrap_angle_rad(f - pose.heading_rad()).abs() <= READY_FACING_RAD)
         };
         let (mut may_enter, mut only_followed) = (!self.halted, !self.halted);
         if let Some(k) = self.follower.next_step().filter(|_| !self.halted) {

@@ -145,8 +145,8 @@ pub enum Role {
 /// centre. A frozen body blocks these for every later plan.
 pub fn body_cells(grid: &Grid, pose: Pose, radius_m: f64, cell_m: f64) -> Vec<CellIndex> {
     let reach_m = radius_m + 0.05 * cell_m;
-    let cx = (pose.x_m / cell_m).floor() as i64;
-    let cy = (pose.y_m / cell_m).floor() as i64;
+    let cx = (pose.x_m() / cell_m).floor() as i64;
+    let cy = (pose.y_m() / cell_m).floor() as i64;
     let mut cells = Vec::new();
     for y in cy - 1..=cy + 1 {
         for x in cx - 1..=cx + 1 {
@@ -158,10 +158,10 @@ pub fn body_cells(grid: &Grid, pose: Pose, radius_m: f64, cell_m: f64) -> Vec<Ce
                 continue;
             }
             let (x0, y0) = (x as f64 * cell_m, y as f64 * cell_m);
-            let nx = pose.x_m.clamp(x0, x0 + cell_m);
-            let ny = pose.y_m.clamp(y0, y0 + cell_m);
+            let nx = pose.x_m().clamp(x0, x0 + cell_m);
+            let ny = pose.y_m().clamp(y0, y0 + cell_m);
             let inside = x == cx && y == cy;
-            if inside || (pose.x_m - nx).hypot(pose.y_m - ny) < reach_m {
+            if inside || (pose.x_m() - nx).hypot(pose.y_m() - ny) < reach_m {
                 cells.push(grid.index(cell));
             }
         }
@@ -198,7 +198,7 @@ fn warm_up(
 
 /// The cell whose square holds a body's centre, if it is on the map.
 fn cell_under(grid: &Grid, pose: Pose, cell_m: f64) -> Option<CellIndex> {
-    let (x, y) = ((pose.x_m / cell_m).floor(), (pose.y_m / cell_m).floor());
+    let (x, y) = ((pose.x_m() / cell_m).floor(), (pose.y_m() / cell_m).floor());
     if x < 0.0 || y < 0.0 || x >= grid.width() as f64 || y >= grid.height() as f64 {
         return None;
     }

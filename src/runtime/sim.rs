@@ -655,9 +655,9 @@ fn simulate(
                 for (i, (b, p)) in bodies.iter_mut().zip(world.poses()).enumerate() {
                     let t = &live.robots[i];
                     *b = BodyPose {
-                        x_m: p.x_m,
-                        y_m: p.y_m,
-                        heading_rad: p.heading_rad,
+                        x_m: p.x_m(),
+                        y_m: p.y_m(),
+                        heading_rad: p.heading_rad(),
                         flags: if world.is_stopped_by_watchdog(i) {
                             BODY_WATCHDOG_STOPPED
                         } else {
