@@ -14,7 +14,7 @@ use std::path::PathBuf;
 
 pub use instance::{load_instance, LoadedInstance};
 
-use crate::map::MapError;
+use crate::map::{MapError, ScenarioError};
 
 pub const EXIT_OK: u8 = 0;
 pub const EXIT_FAILURE: u8 = 1;
@@ -26,6 +26,8 @@ pub const EXIT_UNSOLVED: u8 = 3;
 pub enum CliError {
     #[error(transparent)]
     Input(#[from] MapError),
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
     #[error("{0}")]
     Usage(String),
     #[error("{path}: {message}")]
@@ -42,7 +44,10 @@ pub enum CliError {
 impl CliError {
     pub fn exit_code(&self) -> u8 {
         match self {
-            CliError::Input(_) | CliError::Usage(_) | CliError::BadFile { .. } => EXIT_BAD_INPUT,
+            CliError::Input(_)
+            | CliError::Scenario(_)
+            | CliError::Usage(_)
+            | CliError::BadFile { .. } => EXIT_BAD_INPUT,
             CliError::Write { .. } | CliError::Failed(_) => EXIT_FAILURE,
         }
     }

@@ -19,7 +19,9 @@ mod pose;
 mod tracker;
 
 pub use diff_drive::{DiffDrive, WheelSpeeds};
-pub use params::{check_pace, BodyParams, ControllerGains, Limits, ParamError, MIN_TICKS_PER_STEP};
+pub use params::{
+    check_pace, BodyParams, ControllerGains, Limits, ParamError, Shown, MIN_TICKS_PER_STEP,
+};
 pub use pid::{Pid, PidTerms};
 pub use plan_follower::{PlanFollower, DEFAULT_TRAVEL_FRACTION};
 pub use pose::{cell_centre_m, cell_containing, hold_point_m, wrap_angle_rad, Pose};

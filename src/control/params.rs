@@ -11,8 +11,6 @@
 //! bus). Each limit below says what goes wrong past it; [`check_pace`] checks what no single
 //! field shows: that a body at its top speed crosses a cell within one plan step.
 
-use serde::Deserialize;
-
 #[cfg(doc)]
 use super::tracker::TrackerSettings;
 
@@ -22,8 +20,7 @@ use super::tracker::TrackerSettings;
 /// cell's centre stays inside the cell); `wheel_radius_m` from 1 mm to 1 m;
 /// `axle_length_m` from 1 cm to 10 m; `max_wheel_speed_rad_s` from 0.1 to 1000 rad/s
 /// (1 to 9500 rpm, what wheel motors span).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BodyParams {
     /// Radius of the body's disc; two bodies collide when their centres are closer than the
     /// sum of their radii.
@@ -90,8 +87,7 @@ impl BodyParams {
 /// - `ki` from 0 to kp·`control_hz`: its time constant kp/ki is at least one tick.
 /// - `kd` from 0 to below 1: the derivative acts on the measured turn rate and takes back
 ///   kd of the last tick's turn; at 1 or more it overturns the other way every tick.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControllerGains {
     pub kp: f64,
     pub ki: f64,
@@ -224,22 +220,28 @@ impl Limits {
 /// file spells it) and the range it must lie in.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum ParamError {
-    #[error("{field} is {value}, but it must be a positive number")]
+    #[error("{field} is {}, but it must be a positive number", Shown(*value))]
     NotPositive { field: &'static str, value: f64 },
     #[error(
-        "{field} is {value}, but it must be from {} to {} {}",
-        limits.min, limits.max, limits.unit
+        "{field} is {}, but it must be from {} to {} {}",
+        Shown(*value), Shown(limits.min), Shown(limits.max), limits.unit
     )]
     OutOfRange {
         field: &'static str,
         value: f64,
         limits: Limits,
     },
-    #[error("radius_m {radius_m} does not fit in a cell of {cell_m} m (it must be under half)")]
+    #[error(
+        "radius_m {} does not fit in a cell of {} m (it must be under half)",
+        Shown(*radius_m), Shown(*cell_m)
+    )]
     RadiusTooLarge { radius_m: f64, cell_m: f64 },
-    #[error("kp is {kp}, but it must be above 0: without it the heading never turns")]
+    #[error(
+        "kp is {}, but it must be above 0: without it the heading never turns",
+        Shown(*kp)
+    )]
     NoProportionalGain { kp: f64 },
-    #[error("{field} is {value}, but it must be from 0 to {max} ({reason})")]
+    #[error("{field} is {}, but it must be from 0 to {} ({reason})", Shown(*value), Shown(*max))]
     Gain {
         field: &'static str,
         value: f64,
@@ -247,14 +249,15 @@ pub enum ParamError {
         reason: &'static str,
     },
     #[error(
-        "kd is {kd}, but it must be from 0 to below 1: at 1 or more the derivative \
-         overturns the heading every tick"
+        "kd is {}, but it must be from 0 to below 1: at 1 or more the derivative \
+         overturns the heading every tick",
+        Shown(*kd)
     )]
     DerivativeTooLarge { kd: f64 },
     #[error(
-        "the body's top speed (wheel_radius_m x max_wheel_speed_rad_s) is {top_speed_m_s} \
-         m/s, which crosses a cell in {crossing_s} s, longer than a step (step_s {step_s}): \
-         it could never keep its plan"
+        "the body's top speed (wheel_radius_m x max_wheel_speed_rad_s) is {} m/s, which \
+         crosses a cell in {} s, longer than a step (step_s {}): it could never keep its plan",
+        Shown(*top_speed_m_s), Shown(*crossing_s), Shown(*step_s)
     )]
     TooSlow {
         top_speed_m_s: f64,
@@ -262,10 +265,25 @@ pub enum ParamError {
         step_s: f64,
     },
     #[error(
-        "control_hz {control_hz} steers fewer than {MIN_TICKS_PER_STEP} times in a step of \
-         step_s {step_s}"
+        "control_hz {} steers fewer than {MIN_TICKS_PER_STEP} times in a step of step_s {}",
+        Shown(*control_hz), Shown(*step_s)
     )]
     TooFewTicks { control_hz: f64, step_s: f64 },
+}
+
+/// A number as a person writes it: `1e300`, not three hundred digits; `0.001`, `40`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shown(pub f64);
+
+impl std::fmt::Display for Shown {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let magnitude = self.0.abs();
+        if self.0.is_finite() && self.0 != 0.0 && !(1e-4..1e6).contains(&magnitude) {
+            write!(f, "{:e}", self.0)
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
 }
 
 impl ParamError {
@@ -295,6 +313,18 @@ mod tests {
         assert_eq!(body.check(1.0), Ok(()));
         assert_eq!(gains.check(), Ok(()));
         assert_eq!(check_pace(&body, &gains, 1.0, 1.0), Ok(()));
+    }
+
+    #[test]
+    fn numbers_are_shown_short() {
+        let shown = |v: f64| Shown(v).to_string();
+        assert_eq!(shown(1e300), "1e300");
+        assert_eq!(shown(1e6), "1e6");
+        assert_eq!(shown(0.001), "0.001");
+        assert_eq!(shown(40.0), "40");
+        assert_eq!(shown(-1.0), "-1");
+        assert_eq!(shown(2.5e-7), "2.5e-7");
+        assert_eq!(shown(f64::NAN), "NaN");
     }
 
     #[test]

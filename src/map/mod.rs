@@ -17,11 +17,10 @@ pub use grid::{Cell, CellIndex, Grid, NO_CELL};
 #[cfg(test)]
 pub(crate) use movingai::test_grid;
 pub use movingai::{parse_map, parse_scen, read_map, read_scen};
-// Until src/robot imports them from `control`, where they now live.
-pub use crate::control::{BodyParams, ControllerGains};
 pub use scenario::{
-    parse_scenario, read_scenario, MapSource, RobotSpec, Scenario, ScriptedObstacle, Waypoint,
-    DEFAULT_SCENARIO_NAME, DEFAULT_SCENARIO_TOML, MAX_OBSTACLE_STEPS,
+    parse_scenario, read_scenario, MapSource, ObstacleError, RobotSpec, Scenario, ScenarioError,
+    ScriptedObstacle, Waypoint, DEFAULT_SCENARIO_NAME, DEFAULT_SCENARIO_TOML, MAX_OBSTACLE_STEPS,
+    STEP_S,
 };
 
 /// One robot's job: go from `start` to `goal` and stay there.
@@ -31,7 +30,8 @@ pub struct Task {
     pub goal: Cell,
 }
 
-/// Everything that can be wrong with a map, scenario or scenario file.
+/// Everything that can be wrong with a map (a MovingAI `.map`, a scenario's inline rows) or a
+/// MovingAI `.scen` on it.
 #[derive(Debug, thiserror::Error)]
 pub enum MapError {
     #[error("{path}: cannot read the file: {source}")]
@@ -142,10 +142,13 @@ pub enum MapError {
         robot: usize,
         other: usize,
     },
-    #[error("{path}:{line}: {message}")]
-    Scenario {
+    #[error("{path}:{line}: the inline map has no rows")]
+    NoRows { path: String, line: usize },
+    #[error("{path}:{line}: the inline map is {width}x{height} cells, more than 16384 a side")]
+    InlineTooLarge {
         path: String,
         line: usize,
-        message: String,
+        width: usize,
+        height: usize,
     },
 }
