@@ -10,14 +10,14 @@ pub mod sim;
 use std::path::{Path, PathBuf};
 
 use crate::bus::{BusError, RunNamespace};
-use crate::map::{MapError, Scenario};
+use crate::map::{Scenario, ScenarioError};
 use crate::protocol::{BodyPose, PathContext, Rejected, WorldHeader};
 
 /// Why a runtime process stopped with an error.
 #[derive(Debug, thiserror::Error)]
 pub enum RuntimeError {
     #[error(transparent)]
-    Scenario(#[from] MapError),
+    Scenario(#[from] ScenarioError),
     #[error(transparent)]
     Bus(#[from] BusError),
     #[error("{0}")]
@@ -50,7 +50,7 @@ impl RuntimeError {
 }
 
 /// The scenario a process runs: the file, or the embedded maze1 when none is given.
-pub fn load_scenario(config: Option<&Path>) -> Result<Scenario, MapError> {
+pub fn load_scenario(config: Option<&Path>) -> Result<Scenario, ScenarioError> {
     match config {
         Some(path) => crate::map::read_scenario(path),
         None => Ok(Scenario::default_scenario()),
