@@ -44,7 +44,7 @@ fn main() -> ExitCode {
     match run(&options) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
-            fleet::eprint_line(&format!("fleet-robot {}: {e}", options.id));
+            fleet::output::eprint_line(&format!("fleet-robot {}: {e}", options.id));
             ExitCode::from(e.exit_code())
         }
     }

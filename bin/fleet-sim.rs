@@ -62,7 +62,7 @@ fn seconds(flag: &str, value: f64, zero_ok: bool) -> Result<std::time::Duration,
         } else {
             "a positive"
         };
-        fleet::eprint_line(&format!(
+        fleet::output::eprint_line(&format!(
             "fleet-sim: {flag} must be {what} number of seconds, found {value}"
         ));
         Err(ExitCode::from(2))
@@ -103,7 +103,7 @@ fn main() -> ExitCode {
             ExitCode::from(u8::from(!result.completed || result.collisions > 0))
         }
         Err(e) => {
-            fleet::eprint_line(&format!("fleet-sim: {e}"));
+            fleet::output::eprint_line(&format!("fleet-sim: {e}"));
             ExitCode::from(e.exit_code())
         }
     }

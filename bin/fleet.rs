@@ -49,7 +49,7 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
-            fleet::eprint_line(&format!("fleet: {e}"));
+            fleet::output::eprint_line(&format!("fleet: {e}"));
             ExitCode::from(e.exit_code())
         }
     }

@@ -15,6 +15,7 @@ use std::path::PathBuf;
 pub use instance::{load_instance, LoadedInstance};
 
 use crate::map::{MapError, ScenarioError};
+use crate::output::OutputError;
 
 pub const EXIT_OK: u8 = 0;
 pub const EXIT_FAILURE: u8 = 1;
@@ -28,6 +29,9 @@ pub enum CliError {
     Input(#[from] MapError),
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
+    /// An output path that cannot be written, found before the work.
+    #[error(transparent)]
+    Output(#[from] OutputError),
     #[error("{0}")]
     Usage(String),
     #[error("{path}: {message}")]
@@ -46,6 +50,7 @@ impl CliError {
         match self {
             CliError::Input(_)
             | CliError::Scenario(_)
+            | CliError::Output(_)
             | CliError::Usage(_)
             | CliError::BadFile { .. } => EXIT_BAD_INPUT,
             CliError::Write { .. } | CliError::Failed(_) => EXIT_FAILURE,
@@ -71,7 +76,7 @@ fn argument_error(program: &str, e: &clap::Error) -> std::process::ExitCode {
             std::process::ExitCode::from(EXIT_BAD_INPUT)
         }
         _ => {
-            crate::eprint_line(&argument_error_line(program, &e.render().to_string()));
+            crate::output::eprint_line(&argument_error_line(program, &e.render().to_string()));
             std::process::ExitCode::from(EXIT_BAD_INPUT)
         }
     }

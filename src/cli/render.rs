@@ -69,7 +69,7 @@ pub fn run(args: &RenderArgs) -> Result<u8, CliError> {
     }
     let format = args.out.as_deref().map(figure_format).transpose()?;
     for path in [&args.out, &args.html].into_iter().flatten() {
-        crate::check_output_file(path).map_err(CliError::Usage)?;
+        crate::output::check_output_file(path)?;
     }
     let scene = load_scene(&args.input, args.map.as_deref())?;
     if let (Some(out), Some(format)) = (&args.out, format) {

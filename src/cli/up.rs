@@ -121,12 +121,12 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
         .into_iter()
         .flatten()
     {
-        crate::check_output_file(path).map_err(CliError::Usage)?;
+        crate::output::check_output_file(path)?;
     }
     let scenario = crate::runtime::load_scenario(args.config.as_deref())?;
     // (The figures' folder is made once the scenario is known to be good.)
     if let Some(dir) = &args.render {
-        crate::check_output_folder(dir).map_err(CliError::Usage)?;
+        crate::output::check_output_folder(dir)?;
     }
     let rotation_m = scenario.rotation_clearance_m();
     if args.planning.separation == SeparationArg::VertexEdge && rotation_m <= 0.0 {
