@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use clap::Parser;
 use fleet::cli::plan::PlanningArgs;
 use fleet::runtime::robot::{run, RobotOptions};
+use fleet::runtime::RuntimeError;
 
 #[derive(Parser)]
 #[command(name = "fleet-robot", version, about = "One robot of a fleet run")]
@@ -28,12 +29,7 @@ struct Args {
     planning: PlanningArgs,
 }
 
-fn main() -> ExitCode {
-    fleet::cli::init_logging();
-    let args = match fleet::cli::parse_args::<Args>("fleet-robot") {
-        Ok(args) => args,
-        Err(code) => return code,
-    };
+fn run_robot(args: Args) -> Result<ExitCode, (usize, RuntimeError)> {
     let options = RobotOptions {
         run: args.run,
         config: args.config,
@@ -41,10 +37,17 @@ fn main() -> ExitCode {
         settings: args.planning.settings(),
         wait_for_sim: args.wait_for_sim,
     };
-    match run(&options) {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
-            fleet::output::eprint_line(&format!("fleet-robot {}: {e}", options.id));
+    run(&options)
+        .map(ExitCode::from)
+        .map_err(|e| (options.id, e))
+}
+
+fn main() -> ExitCode {
+    fleet::cli::init_logging();
+    match fleet::cli::parse_args::<Args>("fleet-robot").map(run_robot) {
+        Ok(Ok(code)) | Err(code) => code,
+        Ok(Err((id, e))) => {
+            fleet::output::eprint_line(&format!("fleet-robot {id}: {e}"));
             ExitCode::from(e.exit_code())
         }
     }

@@ -30,25 +30,22 @@ enum Command {
     Up(cli::up::UpArgs),
 }
 
-fn run(cli: Cli) -> Result<u8, CliError> {
-    match cli.command {
+fn run(cli: Cli) -> Result<ExitCode, CliError> {
+    let code = match cli.command {
         Command::Plan(args) => cli::plan::run(&args),
         Command::Validate(args) => cli::validate::run(&args),
         Command::Bench(args) => cli::bench::run(&args),
         Command::Render(args) => cli::render::run(&args),
         Command::Up(args) => cli::up::run(&args),
-    }
+    }?;
+    Ok(ExitCode::from(code))
 }
 
 fn main() -> ExitCode {
-    fleet::cli::init_logging();
-    let cli = match fleet::cli::parse_args::<Cli>("fleet") {
-        Ok(cli) => cli,
-        Err(code) => return code,
-    };
-    match run(cli) {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
+    cli::init_logging();
+    match cli::parse_args::<Cli>("fleet").map(run) {
+        Ok(Ok(code)) | Err(code) => code,
+        Ok(Err(e)) => {
             fleet::output::eprint_line(&format!("fleet: {e}"));
             ExitCode::from(e.exit_code())
         }

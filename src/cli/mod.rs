@@ -3,6 +3,7 @@
 //! 0 success, 1 a failure (an invalid solution, a collision, a crashed run), 2 bad input,
 //! 3 some goal unreachable.
 
+pub mod args;
 pub mod bench;
 mod instance;
 pub mod plan;

@@ -7,6 +7,7 @@ use clap::Args;
 
 use crate::supervise::{self, Ending, RestartPolicy, UpOptions};
 
+use super::args::{Positive, Seconds};
 use super::plan::{PlannerArg, PlanningArgs, SeparationArg};
 use super::{write_output, CliError};
 
@@ -15,7 +16,7 @@ pub struct UpArgs {
     /// A fleet scenario file (.toml); without one, the embedded maze1 demo runs.
     pub config: Option<PathBuf>,
     /// Sim seconds per wall second.
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    #[arg(long, default_value = "1", value_parser = Positive, allow_negative_numbers = true)]
     pub speed: f64,
     /// Write the run summary (JSON) here (`-` for standard output).
     #[arg(long, value_name = "FILE")]
@@ -30,13 +31,9 @@ pub struct UpArgs {
     #[arg(long)]
     pub run: Option<String>,
     /// Give up after this many wall seconds.
-    #[arg(
-        long,
-        value_name = "SECS",
-        allow_negative_numbers = true,
-        default_value_t = 600.0
-    )]
-    pub timeout: f64,
+    #[arg(long, value_name = "SECS", default_value = "600", value_parser = Seconds::POSITIVE,
+          allow_negative_numbers = true)]
+    pub timeout: Duration,
     /// Benchmark the planning pipeline: start all robots, then the simulator, and write the
     /// timings (JSON) to this file.
     #[arg(long, value_name = "FILE")]
@@ -50,13 +47,9 @@ pub struct UpArgs {
     pub max_restarts: u32,
     /// Declare a robot lost when it is silent this many wall seconds (a killed process is
     /// found sooner, among iceoryx2's dead nodes).
-    #[arg(
-        long,
-        value_name = "SECS",
-        allow_negative_numbers = true,
-        default_value_t = 2.0
-    )]
-    pub failure_timeout: f64,
+    #[arg(long, value_name = "SECS", default_value = "2", value_parser = Seconds::POSITIVE,
+          allow_negative_numbers = true)]
+    pub failure_timeout: Duration,
     #[command(flatten)]
     pub planning: PlanningArgs,
 }
@@ -97,24 +90,6 @@ fn robot_args(p: &PlanningArgs) -> Result<Vec<String>, CliError> {
 }
 
 pub fn run(args: &UpArgs) -> Result<u8, CliError> {
-    if !(args.speed.is_finite() && args.speed > 0.0) {
-        return Err(CliError::Usage(format!(
-            "--speed must be a positive number, found {}",
-            args.speed
-        )));
-    }
-    if !(args.timeout.is_finite() && args.timeout > 0.0) {
-        return Err(CliError::Usage(format!(
-            "--timeout must be a positive number of seconds, found {}",
-            args.timeout
-        )));
-    }
-    if !(args.failure_timeout.is_finite() && args.failure_timeout > 0.0) {
-        return Err(CliError::Usage(format!(
-            "--failure-timeout must be a positive number of seconds, found {}",
-            args.failure_timeout
-        )));
-    }
     // Every output is checked before the run: a path that cannot be written fails now,
     // not after minutes of running.
     for path in [&args.summary, &args.trace, &args.timings]
@@ -148,7 +123,7 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
         trace: args.trace.clone().or(render_trace.clone()),
         run: args.run.clone(),
         robot_args: robot_args(&args.planning)?,
-        timeout: Duration::from_secs_f64(args.timeout),
+        timeout: args.timeout,
         progress: true,
         gate: args.timings.is_some(),
         restart: match args.restart {
@@ -156,7 +131,7 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
             RestartArg::Never => RestartPolicy::Never,
         },
         max_restarts: args.max_restarts,
-        failure_timeout: Duration::from_secs_f64(args.failure_timeout),
+        failure_timeout: args.failure_timeout,
     };
     let (summary, ending, timings) =
         supervise::up(&scenario, &options).map_err(|e| match e.exit_code() {
@@ -187,7 +162,10 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
     match ending {
         Ending::Completed => eprintln!("fleet up: {line}"),
         Ending::Interrupted => eprintln!("fleet up: interrupted; {line}"),
-        Ending::TimedOut => eprintln!("fleet up: timed out after {} s; {line}", args.timeout),
+        Ending::TimedOut => eprintln!(
+            "fleet up: timed out after {} s; {line}",
+            args.timeout.as_secs_f64()
+        ),
         Ending::SimulatorFailed => eprintln!("fleet up: the simulator failed; {line}"),
     }
     Ok(if ending == Ending::Completed {
