@@ -142,12 +142,11 @@ impl Children {
     }
 }
 
+/// The child is not reaped yet (it is among the running), so its pid names it and no other
+/// process.
 fn send_sigint(child: &std::process::Child) {
-    if let Ok(pid) = libc::pid_t::try_from(child.id()) {
-        // SAFETY: kill(2) takes no pointers; the pid is a child not yet reaped, so it names
-        // this child and no other process.
-        unsafe { libc::kill(pid, libc::SIGINT) };
-    }
+    use rustix::process::{kill_process, Pid, Signal};
+    let _ = kill_process(Pid::from_child(child), Signal::INT);
 }
 
 impl Drop for Children {
@@ -167,12 +166,15 @@ impl Drop for Children {
 /// run fell apart. (Without autogroup, or under a cgroup manager, nothing changes.)
 pub(crate) fn own_session(command: &mut Command) -> &mut Command {
     use std::os::unix::process::CommandExt;
-    // SAFETY: the hook runs in the forked child before exec and calls only setsid(2), which
-    // is async-signal-safe and touches no memory; it cannot fail in a fresh child (not a
-    // group leader), and if it did the child would merely stay in this session.
+    // std has no safe way to start a child in a new session (`process_group` makes a new
+    // group, which autogroup does not tell apart).
+    // SAFETY: the hook runs in the forked child before exec and makes only the setsid(2)
+    // system call, which is async-signal-safe, allocates nothing and takes no lock; it
+    // cannot fail in a fresh child (not a group leader), and if it did the child would
+    // merely stay in this session.
     unsafe {
         command.pre_exec(|| {
-            libc::setsid();
+            let _ = rustix::process::setsid();
             Ok(())
         })
     }

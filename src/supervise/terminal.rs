@@ -9,7 +9,7 @@
 //! of up to 4 KiB whole, so lines of different processes never mix.
 
 use std::io::{BufRead, BufReader, Write};
-use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
+use std::os::fd::{AsFd, OwnedFd};
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::Duration;
 
@@ -43,22 +43,14 @@ impl Screen {
     /// Puts the pipe in place of standard error and starts the relay.
     pub fn start() -> std::io::Result<Self> {
         let (reader, writer) = std::io::pipe()?;
-        // SAFETY: fcntl(2) with F_DUPFD_CLOEXEC takes and returns plain descriptors and
-        // touches no memory; the new descriptor is owned (and closed) by `saved` below. It is
-        // close-on-exec, so children do not inherit the terminal behind the relay's back.
-        let fd = unsafe { libc::fcntl(2, libc::F_DUPFD_CLOEXEC, 3) };
-        if fd < 0 {
-            return Err(std::io::Error::last_os_error());
-        }
-        // SAFETY: `fd` was just returned by fcntl and nothing else owns it.
-        let saved = unsafe { OwnedFd::from_raw_fd(fd) };
+        // A copy of the terminal, close-on-exec, so children do not inherit it behind the
+        // relay's back.
+        let saved = std::io::stderr().as_fd().try_clone_to_owned()?;
         let out = std::fs::File::from(saved.try_clone()?);
-        // SAFETY: dup2(2) takes plain descriptors: descriptor 2 becomes the pipe's write end
-        // (without close-on-exec, so children inherit it). Nothing holds a pointer into
-        // the descriptor table.
-        if unsafe { libc::dup2(writer.as_raw_fd(), 2) } < 0 {
-            return Err(std::io::Error::last_os_error());
-        }
+        // Descriptor 2 itself becomes the pipe's write end (dup2 leaves it inheritable), not
+        // only the children's: the supervisor's own log lines must pass above the progress
+        // line too, and they go to descriptor 2 wherever they come from.
+        rustix::stdio::dup2_stderr(&writer)?;
         drop(writer);
         let terminal = Arc::new(Mutex::new(Terminal {
             out,
@@ -107,9 +99,8 @@ impl Screen {
 impl Drop for Screen {
     fn drop(&mut self) {
         let _ = std::io::stderr().flush();
-        // SAFETY: as in `start`; descriptor 2 is the terminal again, and the pipe's write end
-        // it held is closed.
-        unsafe { libc::dup2(self.saved.as_raw_fd(), 2) };
+        // Descriptor 2 is the terminal again, and the pipe's write end it held is closed.
+        let _ = rustix::stdio::dup2_stderr(&self.saved);
         // The relay reads on until the children that still hold the pipe are gone; those
         // are ended before the screen is, so this waits only for the lines in flight.
         let _ = self.drained.recv_timeout(Duration::from_secs(1));
