@@ -6,6 +6,8 @@ use std::process::{Command, Output};
 
 use fleet::trace::{Trace, TraceFrame, TracePlan, TraceRobot, TRACE_VERSION};
 
+mod deadline;
+
 const FLEET: &str = env!("CARGO_BIN_EXE_fleet");
 
 /// A directory of this test's own, removed at the end.
@@ -34,11 +36,38 @@ impl Drop for TempDir {
 }
 
 fn fleet(args: &[&str]) -> Output {
-    Command::new(FLEET)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(args)
-        .output()
-        .expect("run fleet")
+    deadline::output(
+        Command::new(FLEET)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(args),
+    )
+}
+
+/// A regression test for the helpers' hang: `fleet plan` used to be run without a deadline,
+/// and a binary that hung hung the whole test run instead of failing it.
+#[test]
+fn a_child_that_hangs_is_killed_at_the_deadline_and_fails_the_test() {
+    let hung = std::panic::catch_unwind(|| {
+        deadline::output_within(
+            Command::new("sleep").arg("30"),
+            std::time::Duration::from_millis(300),
+        )
+    });
+    let message = *hung
+        .expect_err("the deadline fails the test")
+        .downcast::<String>()
+        .expect("a message");
+    assert!(message.contains("did not end within"), "{message}");
+    assert!(message.contains("sleep"), "{message}");
+    let quick = deadline::output_within(
+        Command::new("sh").args(["-c", "echo out; echo err >&2; exit 3"]),
+        std::time::Duration::from_secs(60),
+    );
+    assert_eq!(quick.status.code(), Some(3));
+    assert_eq!(
+        (&quick.stdout[..], &quick.stderr[..]),
+        (&b"out\n"[..], &b"err\n"[..])
+    );
 }
 
 fn s(p: &Path) -> &str {

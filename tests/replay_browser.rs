@@ -17,6 +17,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+mod deadline;
+
 const FLEET: &str = env!("CARGO_BIN_EXE_fleet");
 const CHROMIUM_TIMEOUT: Duration = Duration::from_secs(90);
 
@@ -199,22 +201,21 @@ fn maze1_replay_moves_its_robots_between_two_slider_positions() {
     let dir = TempDir::new("replay");
     let solution = dir.0.join("maze1.json");
     let replay = dir.0.join("replay.html");
-    let status = Command::new(FLEET)
-        .current_dir(root)
-        .args(["plan", "configs/maze1.toml", "--out"])
-        .arg(&solution)
-        .stdout(Stdio::null())
-        .status()
-        .expect("run fleet plan");
-    assert!(status.success(), "fleet plan maze1: {status}");
-    let status = Command::new(FLEET)
-        .args(["render"])
-        .arg(&solution)
-        .arg("--html")
-        .arg(&replay)
-        .status()
-        .expect("run fleet render");
-    assert!(status.success(), "fleet render --html: {status}");
+    let out = deadline::output(
+        Command::new(FLEET)
+            .current_dir(root)
+            .args(["plan", "configs/maze1.toml", "--out"])
+            .arg(&solution),
+    );
+    assert!(out.status.success(), "fleet plan maze1: {out:?}");
+    let out = deadline::output(
+        Command::new(FLEET)
+            .args(["render"])
+            .arg(&solution)
+            .arg("--html")
+            .arg(&replay),
+    );
+    assert!(out.status.success(), "fleet render --html: {out:?}");
 
     let file: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&solution).expect("read the solution"))
