@@ -5,6 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+mod deadline;
+
 fn fleet() -> Command {
     Command::new(env!("CARGO_BIN_EXE_fleet"))
 }
@@ -61,8 +63,9 @@ fn plan_random(agents: usize, out: &Path, extra: &[&str]) -> Output {
         .arg(out))
 }
 
+/// Runs the binary to its end (a hang fails the test at the deadline, see tests/deadline).
 fn run(cmd: &mut Command) -> Output {
-    cmd.output().expect("the fleet binary runs")
+    deadline::output(cmd)
 }
 
 fn text(bytes: &[u8]) -> String {
