@@ -17,6 +17,8 @@ pub use instance::{load_instance, LoadedInstance};
 
 use crate::map::{MapError, ScenarioError};
 use crate::output::OutputError;
+use crate::render::RenderError;
+use crate::runtime::RuntimeError;
 
 pub const EXIT_OK: u8 = 0;
 pub const EXIT_FAILURE: u8 = 1;
@@ -35,15 +37,48 @@ pub enum CliError {
     Output(#[from] OutputError),
     #[error("{0}")]
     Usage(String),
-    #[error("{path}: {message}")]
-    BadFile { path: String, message: String },
-    #[error("{path}: cannot write the file: {source}")]
+    #[error("{}: cannot read the file: {source}", path.display())]
+    Unreadable {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}:{line}: not a fleet solution: {source}", path.display())]
+    NotASolution {
+        path: PathBuf,
+        line: usize,
+        source: serde_json::Error,
+    },
+    #[error("{}: neither a solution (JSON) nor a run trace (bincode): {source}", path.display())]
+    NeitherSolutionNorTrace {
+        path: PathBuf,
+        source: bincode::error::DecodeError,
+    },
+    #[error(
+        "{}: the trace ends after {read} of {len} bytes; the file is not one trace",
+        path.display()
+    )]
+    TraceTrailingBytes {
+        path: PathBuf,
+        read: usize,
+        len: usize,
+    },
+    #[error(
+        "{}: the solution carries no map rows and its map {map:?} is not a file here; name it \
+         with --map M.map",
+        path.display()
+    )]
+    NoMap { path: PathBuf, map: String },
+    /// A figure that cannot be drawn from `path` (bad input) or written to it (a failure).
+    #[error("{}: {source}", path.display())]
+    Render { path: PathBuf, source: RenderError },
+    #[error("{}: cannot write the file: {source}", path.display())]
     Write {
         path: PathBuf,
         source: std::io::Error,
     },
-    #[error("{0}")]
-    Failed(String),
+    /// `fleet up`'s run could not be started or carried out.
+    #[error(transparent)]
+    Run(#[from] RuntimeError),
 }
 
 impl CliError {
@@ -53,8 +88,14 @@ impl CliError {
             | CliError::Scenario(_)
             | CliError::Output(_)
             | CliError::Usage(_)
-            | CliError::BadFile { .. } => EXIT_BAD_INPUT,
-            CliError::Write { .. } | CliError::Failed(_) => EXIT_FAILURE,
+            | CliError::Unreadable { .. }
+            | CliError::NotASolution { .. }
+            | CliError::NeitherSolutionNorTrace { .. }
+            | CliError::TraceTrailingBytes { .. }
+            | CliError::NoMap { .. } => EXIT_BAD_INPUT,
+            CliError::Render { source, .. } if source.is_bad_input() => EXIT_BAD_INPUT,
+            CliError::Render { .. } | CliError::Write { .. } => EXIT_FAILURE,
+            CliError::Run(e) => e.exit_code(),
         }
     }
 }
@@ -154,6 +195,32 @@ mod tests {
     fn line_for(args: &[&str]) -> String {
         let e = Demo::try_parse_from(args).unwrap_err();
         argument_error_line("demo", &e.render().to_string())
+    }
+
+    #[test]
+    fn only_bad_input_exits_2() {
+        let render = |source| CliError::Render {
+            path: PathBuf::from("x.svg"),
+            source,
+        };
+        assert_eq!(render(RenderError::NoRobots).exit_code(), EXIT_BAD_INPUT);
+        let too_big = RenderError::TooManyPixels {
+            width: 9000,
+            height: 9000,
+        };
+        assert_eq!(render(too_big).exit_code(), EXIT_FAILURE);
+        let write = CliError::Write {
+            path: PathBuf::from("x.json"),
+            source: std::io::Error::other("disk full"),
+        };
+        assert_eq!(write.exit_code(), EXIT_FAILURE);
+        let gone = CliError::Run(RuntimeError::SimulatorGone { seconds: 5.0 });
+        assert_eq!(gone.exit_code(), EXIT_FAILURE);
+        let nowhere = crate::output::check_output_file(std::path::Path::new("/no/such/x.json"));
+        assert_eq!(
+            CliError::from(nowhere.unwrap_err()).exit_code(),
+            EXIT_BAD_INPUT
+        );
     }
 
     #[test]

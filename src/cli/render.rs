@@ -95,57 +95,58 @@ pub fn run(args: &RenderArgs) -> Result<u8, CliError> {
     Ok(EXIT_OK)
 }
 
-fn bad_file(path: &Path, message: impl std::fmt::Display) -> CliError {
-    CliError::BadFile {
-        path: path.display().to_string(),
-        message: message.to_string(),
+fn render_error(path: &Path, source: RenderError) -> CliError {
+    CliError::Render {
+        path: path.to_path_buf(),
+        source,
     }
 }
 
 fn output_error(out: &Path, e: RenderError) -> CliError {
     match e {
         RenderError::Write { path, source } => CliError::Write { path, source },
-        other if other.is_bad_input() => bad_file(out, other),
-        other => CliError::Failed(format!("{}: {other}", out.display())),
+        other => render_error(out, other),
     }
 }
 
 /// Reads `input` as a solution or a trace and builds the scene to draw.
 pub fn load_scene(input: &Path, map_path: Option<&Path>) -> Result<Scene, CliError> {
-    let bytes =
-        std::fs::read(input).map_err(|e| bad_file(input, format!("cannot read the file: {e}")))?;
+    let bytes = std::fs::read(input).map_err(|source| CliError::Unreadable {
+        path: input.to_path_buf(),
+        source,
+    })?;
     let looks_like_json = bytes
         .iter()
         .find(|b| !b.is_ascii_whitespace())
         .is_some_and(|&b| b == b'{');
     if looks_like_json {
-        let file: SolutionFile = serde_json::from_slice(&bytes)
-            .map_err(|e| bad_file(input, format!("not a fleet solution: {e}")))?;
+        let file: SolutionFile =
+            serde_json::from_slice(&bytes).map_err(|source| CliError::NotASolution {
+                path: input.to_path_buf(),
+                line: source.line(),
+                source,
+            })?;
         let grid = solution_grid(input, &file, map_path)?;
         let goals = solution_goals(input, &file, &grid);
-        Scene::from_solution(&file, grid, goals.as_deref()).map_err(|e| bad_file(input, e))
+        Scene::from_solution(&file, grid, goals.as_deref()).map_err(|e| render_error(input, e))
     } else {
         if map_path.is_some() {
             tracing::info!("a trace carries its map; --map is not used");
         }
         let config = bincode::config::standard().with_limit::<TRACE_LIMIT_BYTES>();
         let (trace, read): (Trace, usize) = bincode::serde::decode_from_slice(&bytes, config)
-            .map_err(|e| {
-                bad_file(
-                    input,
-                    format!("neither a solution (JSON) nor a run trace (bincode): {e}"),
-                )
+            .map_err(|source| CliError::NeitherSolutionNorTrace {
+                path: input.to_path_buf(),
+                source,
             })?;
         if read != bytes.len() {
-            return Err(bad_file(
-                input,
-                format!(
-                    "the trace ends after {read} of {} bytes; the file is not one trace",
-                    bytes.len()
-                ),
-            ));
+            return Err(CliError::TraceTrailingBytes {
+                path: input.to_path_buf(),
+                read,
+                len: bytes.len(),
+            });
         }
-        Scene::from_trace(&trace).map_err(|e| bad_file(input, e))
+        Scene::from_trace(&trace).map_err(|e| render_error(input, e))
     }
 }
 
@@ -172,7 +173,7 @@ fn solution_grid(
         return Ok(map::read_map(path)?);
     }
     if let Some(rows) = &file.grid {
-        return render::grid_from_rows(rows).map_err(|e| bad_file(input, e));
+        return render::grid_from_rows(rows).map_err(|e| render_error(input, e));
     }
     if let Some(scenario) = &file.scenario {
         return Ok(map::read_scenario(&resolve(scenario, input))?.grid);
@@ -183,13 +184,10 @@ fn solution_grid(
             return Ok(map::read_map(&path)?);
         }
     }
-    Err(bad_file(
-        input,
-        format!(
-            "the solution carries no map rows and its map {:?} is not a file here; name it with --map M.map",
-            file.map
-        ),
-    ))
+    Err(CliError::NoMap {
+        path: input.to_path_buf(),
+        map: file.map.clone(),
+    })
 }
 
 /// Every robot's goal, when the solution's scenario or scen can still be read: it is what

@@ -133,11 +133,7 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
         max_restarts: args.max_restarts,
         failure_timeout: args.failure_timeout,
     };
-    let (summary, ending, timings) =
-        supervise::up(&scenario, &options).map_err(|e| match e.exit_code() {
-            2 => CliError::Usage(e.to_string()),
-            _ => CliError::Failed(e.to_string()),
-        })?;
+    let (summary, ending, timings) = supervise::up(&scenario, &options)?;
     if let Some(path) = &args.summary {
         write_output(path, &summary.to_json())?;
     }

@@ -23,13 +23,14 @@ pub struct ValidateArgs {
 
 /// Reads a solution file; any problem is bad input.
 pub fn read_solution(path: &Path) -> Result<SolutionFile, CliError> {
-    let text = std::fs::read_to_string(path).map_err(|e| CliError::BadFile {
-        path: path.display().to_string(),
-        message: format!("cannot read the file: {e}"),
+    let text = std::fs::read_to_string(path).map_err(|source| CliError::Unreadable {
+        path: path.to_path_buf(),
+        source,
     })?;
-    serde_json::from_str(&text).map_err(|e| CliError::BadFile {
-        path: format!("{}:{}", path.display(), e.line()),
-        message: format!("not a fleet solution: {e}"),
+    serde_json::from_str(&text).map_err(|source| CliError::NotASolution {
+        path: path.to_path_buf(),
+        line: source.line(),
+        source,
     })
 }
 

@@ -87,8 +87,17 @@ pub enum RenderError {
     BadPlanTime { robot: usize, t0_s: f64 },
     #[error("trace frame {frame} holds a time or pose that is not a finite number")]
     NotFinite { frame: usize },
-    #[error("cannot turn the figure into a PNG: {0}")]
-    Raster(String),
+    #[error("cannot turn the figure into a PNG: its SVG does not parse: {source}")]
+    Svg { source: resvg::usvg::Error },
+    #[error(
+        "the figure would be {width}x{height} pixels, more than a PNG figure may take; use SVG"
+    )]
+    TooManyPixels { width: u32, height: u32 },
+    #[error("cannot turn the figure into a PNG: cannot make a {width}x{height} pixel image")]
+    NoPixmap { width: u32, height: u32 },
+    /// tiny-skia's PNG error type is not reachable from here, so only its words are kept.
+    #[error("cannot turn the figure into a PNG: {message}")]
+    PngEncode { message: String },
     #[error("{path}: cannot write the file: {source}")]
     Write {
         path: PathBuf,
@@ -100,7 +109,14 @@ impl RenderError {
     /// True when the input was at fault (bad solution or trace), false when writing or
     /// rasterizing failed.
     pub fn is_bad_input(&self) -> bool {
-        !matches!(self, RenderError::Raster(_) | RenderError::Write { .. })
+        !matches!(
+            self,
+            RenderError::Svg { .. }
+                | RenderError::TooManyPixels { .. }
+                | RenderError::NoPixmap { .. }
+                | RenderError::PngEncode { .. }
+                | RenderError::Write { .. }
+        )
     }
 }
 

@@ -36,8 +36,8 @@ pub fn svg_to_png(svg: &str) -> Result<Vec<u8>, RenderError> {
         fontdb: fonts(),
         ..Default::default()
     };
-    let tree = resvg::usvg::Tree::from_str(svg, &options)
-        .map_err(|e| RenderError::Raster(e.to_string()))?;
+    let tree =
+        resvg::usvg::Tree::from_str(svg, &options).map_err(|source| RenderError::Svg { source })?;
     let size = tree.size();
     let scale = if size.width() < DOUBLE_BELOW_PX {
         2.0
@@ -49,20 +49,23 @@ pub fn svg_to_png(svg: &str) -> Result<Vec<u8>, RenderError> {
         (size.height() * scale).ceil() as u32,
     );
     if u64::from(w) * u64::from(h) > MAX_PIXELS {
-        return Err(RenderError::Raster(format!(
-            "the figure would be {w}x{h} pixels, more than a PNG figure may take; use SVG"
-        )));
+        return Err(RenderError::TooManyPixels {
+            width: w,
+            height: h,
+        });
     }
-    let mut pixmap = resvg::tiny_skia::Pixmap::new(w, h)
-        .ok_or_else(|| RenderError::Raster(format!("cannot make a {w}x{h} pixel image")))?;
+    let mut pixmap = resvg::tiny_skia::Pixmap::new(w, h).ok_or(RenderError::NoPixmap {
+        width: w,
+        height: h,
+    })?;
     resvg::render(
         &tree,
         resvg::tiny_skia::Transform::from_scale(scale, scale),
         &mut pixmap.as_mut(),
     );
-    pixmap
-        .encode_png()
-        .map_err(|e| RenderError::Raster(e.to_string()))
+    pixmap.encode_png().map_err(|e| RenderError::PngEncode {
+        message: e.to_string(),
+    })
 }
 
 #[cfg(test)]
@@ -80,6 +83,6 @@ mod tests {
 
     #[test]
     fn broken_svg_is_an_error() {
-        assert!(matches!(svg_to_png("<svg"), Err(RenderError::Raster(_))));
+        assert!(matches!(svg_to_png("<svg"), Err(RenderError::Svg { .. })));
     }
 }
