@@ -36,6 +36,10 @@ pub enum SimError {
     BadCommandTime { robot: usize, time_s: f64 },
     #[error("{name} is {value}, but it must be a positive number")]
     BadSetting { name: &'static str, value: f64 },
+    #[error("the body cannot be simulated: {source}")]
+    BadBody {
+        source: crate::control::ParamError,
+    },
     #[error("{path}: cannot write the trace: {source}")]
     TraceWrite {
         path: String,

@@ -80,15 +80,15 @@ impl World {
             ("max_substep_s", settings.max_substep_s),
             ("cell_m", scenario.cell_m),
             ("step_s", scenario.step_s),
-            ("radius_m", scenario.body.radius_m),
-            ("wheel_radius_m", scenario.body.wheel_radius_m),
-            ("axle_length_m", scenario.body.axle_length_m),
-            ("max_wheel_speed_rad_s", scenario.body.max_wheel_speed_rad_s),
         ] {
             if !(value.is_finite() && value > 0.0) {
                 return Err(SimError::BadSetting { name, value });
             }
         }
+        scenario
+            .body
+            .check(scenario.cell_m)
+            .map_err(|source| SimError::BadBody { source })?;
         let robot_poses = scenario
             .robots
             .iter()
