@@ -50,7 +50,8 @@ pub struct DiffDrive {
     max_wheel_speed_rad_s: f64,
 }
 
-/// The caller guarantees positive, finite parameters, as [`BodyParams::check`] does; use [`DiffDrive::new`] for values from elsewhere.
+/// The caller guarantees positive, finite parameters, as [`BodyParams::check`] does; use
+/// [`DiffDrive::new`] for values from elsewhere.
 impl From<&BodyParams> for DiffDrive {
     fn from(body: &BodyParams) -> Self {
         Self {

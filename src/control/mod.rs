@@ -1,4 +1,5 @@
-//! Driving one robot body: differential-drive kinematics, the heading PID, the waypoint
+//! Driving one robot body: its parameters and the ranges they must lie in ([`BodyParams`],
+//! [`ControllerGains`]), differential-drive kinematics, the heading PID, the waypoint
 //! tracker and the helper that turns a plan into a moving target point.
 //!
 //! This layer is pure: no clock, no IO, no iceoryx2. Every function takes the sim time or the
@@ -10,6 +11,8 @@
 //! Frames: world x to the right, y downward (rows), metres; cell (x, y) has its centre at
 //! ((x+0.5)·cell_m, (y+0.5)·cell_m); headings are radians from +x toward +y, normalised to
 //! (-π, π]. In this frame the usual unicycle equations x' = v cos θ, y' = v sin θ, θ' = ω hold.
+//! A pose is an `Isometry2` (the body's frame in the world), a position a `Point2` and a
+//! move or velocity a `Vector2` (nalgebra), so that a point is never used as a vector.
 
 mod diff_drive;
 mod params;

@@ -37,9 +37,7 @@ pub enum SimError {
     #[error("{name} is {value}, but it must be a positive number")]
     BadSetting { name: &'static str, value: f64 },
     #[error("the body cannot be simulated: {source}")]
-    BadBody {
-        source: crate::control::ParamError,
-    },
+    BadBody { source: crate::control::ParamError },
     #[error("{path}: cannot write the trace: {source}")]
     TraceWrite {
         path: String,

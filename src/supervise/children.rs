@@ -98,7 +98,7 @@ impl Children {
     }
 
     /// Sends SIGINT to every running child, as Ctrl-C on the terminal would: it reaches a
-    /// child in a session of its own (see [`own_session`]), which the terminal's signal
+    /// child in a session of its own (see `own_session`), which the terminal's signal
     /// misses, and every child when the supervisor alone was signalled.
     pub fn interrupt_all(&self) {
         for (_, child) in &self.running {
