@@ -8,7 +8,7 @@ use std::time::Duration;
 use clap::Parser;
 use fleet::cli::args::{Positive, Seconds};
 use fleet::runtime::sim::{run, SimOptions};
-use fleet::runtime::RuntimeError;
+use fleet::runtime::{error_chain, RuntimeError};
 
 #[derive(Parser)]
 #[command(name = "fleet-sim", version, about = "The simulator of a fleet run")]
@@ -17,6 +17,9 @@ struct Args {
     /// The run's name: every process of one run is started with the same one.
     #[arg(long)]
     run: String,
+    /// Where the run folders are; default /tmp/fleet-runs.
+    #[arg(long, value_name = "DIR", env = "FLEET_RUN_DIR")]
+    run_dir: Option<PathBuf>,
     /// The scenario (.toml); without one, the embedded maze1.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -39,11 +42,17 @@ struct Args {
     /// When everyone else is done, wait this many wall seconds for lost robots to rejoin.
     #[arg(long, value_name = "SECS", default_value = "3", value_parser = Seconds::NON_NEGATIVE)]
     rejoin_wait: Duration,
+    /// How the fleet plans: the simulator hosts the schedule, built for these settings, and
+    /// every robot plans with them.
+    #[command(flatten)]
+    planning: fleet::cli::plan::PlanningArgs,
 }
 
 fn run_sim(args: Args) -> Result<ExitCode, RuntimeError> {
     let result = run(&SimOptions {
         run: args.run,
+        run_dir: args.run_dir,
+        settings: args.planning.settings(),
         config: args.config,
         speed: args.speed,
         trace: args.trace,
@@ -66,7 +75,7 @@ fn main() -> ExitCode {
     match fleet::cli::parse_args::<Args>("fleet-sim").map(run_sim) {
         Ok(Ok(code)) | Err(code) => code,
         Ok(Err(e)) => {
-            fleet::output::eprint_line(&format!("fleet-sim: {e}"));
+            fleet::output::eprint_line(&format!("fleet-sim: {}", error_chain(&e)));
             ExitCode::from(e.exit_code())
         }
     }

@@ -12,10 +12,12 @@
 //!   the waypoint tracker.
 //! - [`sim`]: the simulated world (bodies, walls, scripted obstacles), collisions, the trace.
 //! - [`protocol`]: the bytes on the bus: message types, service names and settings, validation.
+//! - [`schedule`]: the fleet's reservation schedule, which the simulator hosts and robots plan against.
 //! - [`bus`]: the iceoryx2 adapter (run namespace, ports, WaitSets, dead nodes); nothing else imports iceoryx2.
 //! - [`robot`]: the robot agent's state machine: reservations, planning, execution.
 //! - [`runtime`]: the `fleet-robot` and `fleet-sim` process loops (agent and world on the bus).
 //! - [`supervise`]: `fleet up`'s supervisor: spawning, watching, the summary.
+//! - [`rogue`]: the attacks `fleet-rogue` makes on a run, to show that each is harmless.
 //! - [`solution`]: the solution file (JSON contract and Kei18's result.txt).
 //! - [`trace`]: the run trace the simulator records and figures and replays read.
 //! - [`render`]: map and space-time figures (SVG, PNG) and the self-contained HTML replay.
@@ -23,8 +25,9 @@
 //! - [`output`]: one-line messages on standard error, output paths checked before the work.
 //!
 //! Layers only import downward, from the top:
-//! `cli` → `supervise` → `runtime` → `robot` → `bus` → `protocol` → `render` → `solution` →
-//! `sim` → `trace` → `control` → `plan` → `map` → `control::params` and `output`.
+//! `cli` → `supervise` → `rogue` → `runtime` → `robot` → `bus` → `schedule` → `protocol` →
+//! `render` → `solution` → `sim` → `trace` → `control` → `plan` → `map` → `control::params`
+//! and `output`.
 //! A module may use any below it and none above; [`control::BodyParams`] and
 //! [`control::ControllerGains`] sit at the bottom because a scenario (in `map`) carries them,
 //! and they import nothing.
@@ -38,7 +41,9 @@ pub mod plan;
 pub mod protocol;
 pub mod render;
 pub mod robot;
+pub mod rogue;
 pub mod runtime;
+pub mod schedule;
 pub mod sim;
 pub mod solution;
 pub mod supervise;

@@ -20,21 +20,28 @@ use crate::output::OutputError;
 use crate::render::RenderError;
 use crate::runtime::RuntimeError;
 
+/// Success: everything planned, valid, arrived or written.
 pub const EXIT_OK: u8 = 0;
+/// A failure: an invalid solution, a collision, a crashed run, an output not written.
 pub const EXIT_FAILURE: u8 = 1;
+/// Bad input: a file, flag or output path; one line says which and where.
 pub const EXIT_BAD_INPUT: u8 = 2;
+/// Some robot unsolved (`fleet plan`) or some goal unreachable (`fleet up`).
 pub const EXIT_UNSOLVED: u8 = 3;
 
 /// Why a command could not do its job.
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
+    /// A map, scen or scenario that does not parse (exit 2).
     #[error(transparent)]
     Input(#[from] MapError),
+    /// A scenario file that does not parse or is out of range (exit 2).
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
-    /// An output path that cannot be written, found before the work.
+    /// An output path that cannot be written, found before the work (exit 2).
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// A flag that cannot be used (exit 2).
     #[error("{0}")]
     Usage(String),
     #[error("{}: cannot read the file: {source}", path.display())]
@@ -68,20 +75,22 @@ pub enum CliError {
         path.display()
     )]
     NoMap { path: PathBuf, map: String },
-    /// A figure that cannot be drawn from `path` (bad input) or written to it (a failure).
+    /// A figure that cannot be drawn from `path` (bad input, exit 2) or made (exit 1).
     #[error("{}: {source}", path.display())]
     Render { path: PathBuf, source: RenderError },
+    /// An output that could not be written (exit 1).
     #[error("{}: cannot write the file: {source}", path.display())]
     Write {
         path: PathBuf,
         source: std::io::Error,
     },
-    /// `fleet up`'s run could not be started or carried out.
+    /// `fleet up`'s run could not be started or carried out (its own exit code).
     #[error(transparent)]
     Run(#[from] RuntimeError),
 }
 
 impl CliError {
+    /// The exit code of this error: [`EXIT_BAD_INPUT`] or [`EXIT_FAILURE`].
     pub fn exit_code(&self) -> u8 {
         match self {
             CliError::Input(_)
@@ -98,6 +107,18 @@ impl CliError {
             CliError::Run(e) => e.exit_code(),
         }
     }
+}
+
+/// A clap value parser for `ID:SECS` (a robot id and a non-negative number of seconds).
+pub fn parse_robot_seconds(text: &str) -> Result<(usize, f64), String> {
+    let bad = || format!("`{text}` is not ID:SECS (a robot id and a number of seconds)");
+    let (id, secs) = text.split_once(':').ok_or_else(bad)?;
+    let id: usize = id.trim().parse().map_err(|_| bad())?;
+    let secs: f64 = secs.trim().parse().map_err(|_| bad())?;
+    if !(secs.is_finite() && secs >= 0.0) {
+        return Err(bad());
+    }
+    Ok((id, secs))
 }
 
 /// Parses the process's arguments. A mistake in them is one line on standard error (what

@@ -23,8 +23,9 @@ pub enum ScenarioError {
         line: usize,
         /// toml's own message, on one line.
         message: String,
-        #[source]
-        source: Box<toml::de::Error>,
+        /// toml's error itself. Not the `source()`: its text spans several lines (a snippet
+        /// of the file), and printers that walk the chain would break the one-line message.
+        parsed: Box<toml::de::Error>,
     },
     #[error("{path}:{line}: {field} must be a positive number, found {}", Shown(*value))]
     NotPositive {

@@ -302,7 +302,13 @@ goal = [3, 1]
         use std::error::Error;
         let err = parse_scenario("[map", "c.toml", Path::new(".")).unwrap_err();
         assert!(matches!(err, ScenarioError::Toml { line: 1, .. }), "{err}");
+        assert!(err.source().is_none(), "toml's own text spans lines");
+        let err = read_scenario(Path::new("/no/such/scenario.toml")).unwrap_err();
         assert!(err.source().is_some());
+        // The message already ends with its cause's words, which printers of the chain
+        // (runtime::error_chain) then leave out.
+        let cause = err.source().unwrap().to_string();
+        assert!(err.to_string().ends_with(&cause), "{err}");
         let err = refusal("[body]\nradius_m = 0.6\n");
         assert!(
             err.contains("radius_m 0.6 does not fit in a cell of 1 m"),

@@ -44,7 +44,7 @@ pub fn parse_scenario(text: &str, origin: &str, dir: &Path) -> Result<Scenario, 
         path: path(),
         line: at(source.span().map_or(0, |s| s.start)),
         message: source.message().trim().replace('\n', " "),
-        source: Box::new(source),
+        parsed: Box::new(source),
     })?;
 
     let positive = |value: &Option<Spanned<f64>>, field| match value {
