@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use fleet::runtime::robot::{run, RobotOptions};
+use fleet::runtime::RuntimeError;
 
 #[derive(Parser)]
 #[command(name = "fleet-robot", version, about = "One robot of a fleet run")]
@@ -29,12 +30,7 @@ struct Args {
     fault_hold_turn: Option<(usize, f64)>,
 }
 
-fn main() -> ExitCode {
-    fleet::cli::init_logging();
-    let args = match fleet::cli::parse_args::<Args>("fleet-robot") {
-        Ok(args) => args,
-        Err(code) => return code,
-    };
+fn run_robot(args: Args) -> Result<ExitCode, (usize, RuntimeError)> {
     let options = RobotOptions {
         run: args.run,
         run_dir: args.run_dir,
@@ -45,11 +41,18 @@ fn main() -> ExitCode {
             .filter(|(id, _)| *id == args.id)
             .map(|(_, secs)| std::time::Duration::from_secs_f64(secs)),
     };
-    match run(&options) {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
+    run(&options)
+        .map(ExitCode::from)
+        .map_err(|e| (options.id, e))
+}
+
+fn main() -> ExitCode {
+    fleet::cli::init_logging();
+    match fleet::cli::parse_args::<Args>("fleet-robot").map(run_robot) {
+        Ok(Ok(code)) | Err(code) => code,
+        Ok(Err((id, e))) => {
             let line = fleet::runtime::error_chain(&e);
-            fleet::eprint_line(&format!("fleet-robot {}: {line}", options.id));
+            fleet::output::eprint_line(&format!("fleet-robot {id}: {line}"));
             ExitCode::from(e.exit_code())
         }
     }

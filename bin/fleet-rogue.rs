@@ -43,7 +43,10 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            fleet::eprint_line(&format!("fleet-rogue: {}", fleet::runtime::error_chain(&e)));
+            fleet::output::eprint_line(&format!(
+                "fleet-rogue: {}",
+                fleet::runtime::error_chain(&e)
+            ));
             ExitCode::from(e.exit_code())
         }
     }

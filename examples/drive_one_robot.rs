@@ -63,11 +63,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             println!("{:.2} s: {:?}", event.time_s, event.kind);
         }
         if world.tick() % 25 == 0 {
-            let (x, y) = pose.position_m();
+            let (x, y) = (pose.x_m(), pose.y_m());
             println!(
                 "{:5.2} s  x {x:.2} m  y {y:.2} m  heading {:6.1}°  plan step {}",
                 world.time_s(),
-                pose.heading_rad.to_degrees(),
+                pose.heading_rad().to_degrees(),
                 follower.step()
             );
         }

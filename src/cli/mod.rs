@@ -3,6 +3,7 @@
 //! 0 success, 1 a failure (an invalid solution, a collision, a crashed run), 2 bad input,
 //! 3 some goal unreachable.
 
+pub mod args;
 pub mod bench;
 mod instance;
 pub mod plan;
@@ -14,7 +15,10 @@ use std::path::PathBuf;
 
 pub use instance::{load_instance, LoadedInstance};
 
-use crate::map::MapError;
+use crate::map::{MapError, ScenarioError};
+use crate::output::OutputError;
+use crate::render::RenderError;
+use crate::runtime::RuntimeError;
 
 /// Success: everything planned, valid, arrived or written.
 pub const EXIT_OK: u8 = 0;
@@ -31,29 +35,76 @@ pub enum CliError {
     /// A map, scen or scenario that does not parse (exit 2).
     #[error(transparent)]
     Input(#[from] MapError),
-    /// A flag or output path that cannot be used (exit 2).
+    /// A scenario file that does not parse or is out of range (exit 2).
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// An output path that cannot be written, found before the work (exit 2).
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    /// A flag that cannot be used (exit 2).
     #[error("{0}")]
     Usage(String),
-    /// An input file of the wrong kind or content (exit 2).
-    #[error("{path}: {message}")]
-    BadFile { path: String, message: String },
+    #[error("{}: cannot read the file: {source}", path.display())]
+    Unreadable {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}:{line}: not a fleet solution: {source}", path.display())]
+    NotASolution {
+        path: PathBuf,
+        line: usize,
+        source: serde_json::Error,
+    },
+    #[error("{}: neither a solution (JSON) nor a run trace (bincode): {source}", path.display())]
+    NeitherSolutionNorTrace {
+        path: PathBuf,
+        source: bincode::error::DecodeError,
+    },
+    #[error(
+        "{}: the trace ends after {read} of {len} bytes; the file is not one trace",
+        path.display()
+    )]
+    TraceTrailingBytes {
+        path: PathBuf,
+        read: usize,
+        len: usize,
+    },
+    #[error(
+        "{}: the solution carries no map rows and its map {map:?} is not a file here; name it \
+         with --map M.map",
+        path.display()
+    )]
+    NoMap { path: PathBuf, map: String },
+    /// A figure that cannot be drawn from `path` (bad input, exit 2) or made (exit 1).
+    #[error("{}: {source}", path.display())]
+    Render { path: PathBuf, source: RenderError },
     /// An output that could not be written (exit 1).
-    #[error("{path}: cannot write the file: {source}")]
+    #[error("{}: cannot write the file: {source}", path.display())]
     Write {
         path: PathBuf,
         source: std::io::Error,
     },
-    /// The work itself failed (exit 1).
-    #[error("{0}")]
-    Failed(String),
+    /// `fleet up`'s run could not be started or carried out (its own exit code).
+    #[error(transparent)]
+    Run(#[from] RuntimeError),
 }
 
 impl CliError {
     /// The exit code of this error: [`EXIT_BAD_INPUT`] or [`EXIT_FAILURE`].
     pub fn exit_code(&self) -> u8 {
         match self {
-            CliError::Input(_) | CliError::Usage(_) | CliError::BadFile { .. } => EXIT_BAD_INPUT,
-            CliError::Write { .. } | CliError::Failed(_) => EXIT_FAILURE,
+            CliError::Input(_)
+            | CliError::Scenario(_)
+            | CliError::Output(_)
+            | CliError::Usage(_)
+            | CliError::Unreadable { .. }
+            | CliError::NotASolution { .. }
+            | CliError::NeitherSolutionNorTrace { .. }
+            | CliError::TraceTrailingBytes { .. }
+            | CliError::NoMap { .. } => EXIT_BAD_INPUT,
+            CliError::Render { source, .. } if source.is_bad_input() => EXIT_BAD_INPUT,
+            CliError::Render { .. } | CliError::Write { .. } => EXIT_FAILURE,
+            CliError::Run(e) => e.exit_code(),
         }
     }
 }
@@ -88,7 +139,7 @@ fn argument_error(program: &str, e: &clap::Error) -> std::process::ExitCode {
             std::process::ExitCode::from(EXIT_BAD_INPUT)
         }
         _ => {
-            crate::eprint_line(&argument_error_line(program, &e.render().to_string()));
+            crate::output::eprint_line(&argument_error_line(program, &e.render().to_string()));
             std::process::ExitCode::from(EXIT_BAD_INPUT)
         }
     }
@@ -165,6 +216,32 @@ mod tests {
     fn line_for(args: &[&str]) -> String {
         let e = Demo::try_parse_from(args).unwrap_err();
         argument_error_line("demo", &e.render().to_string())
+    }
+
+    #[test]
+    fn only_bad_input_exits_2() {
+        let render = |source| CliError::Render {
+            path: PathBuf::from("x.svg"),
+            source,
+        };
+        assert_eq!(render(RenderError::NoRobots).exit_code(), EXIT_BAD_INPUT);
+        let too_big = RenderError::TooManyPixels {
+            width: 9000,
+            height: 9000,
+        };
+        assert_eq!(render(too_big).exit_code(), EXIT_FAILURE);
+        let write = CliError::Write {
+            path: PathBuf::from("x.json"),
+            source: std::io::Error::other("disk full"),
+        };
+        assert_eq!(write.exit_code(), EXIT_FAILURE);
+        let gone = CliError::Run(RuntimeError::SimulatorGone { seconds: 5.0 });
+        assert_eq!(gone.exit_code(), EXIT_FAILURE);
+        let nowhere = crate::output::check_output_file(std::path::Path::new("/no/such/x.json"));
+        assert_eq!(
+            CliError::from(nowhere.unwrap_err()).exit_code(),
+            EXIT_BAD_INPUT
+        );
     }
 
     #[test]

@@ -7,6 +7,7 @@ use clap::Args;
 
 use crate::supervise::{self, Ending, RestartPolicy, UpOptions};
 
+use super::args::{Positive, Seconds};
 use super::plan::{PlannerArg, PlanningArgs, SeparationArg};
 use super::{write_output, CliError};
 
@@ -16,7 +17,7 @@ pub struct UpArgs {
     /// A fleet scenario file (.toml); without one, the embedded maze1 demo runs.
     pub config: Option<PathBuf>,
     /// Sim seconds per wall second.
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    #[arg(long, default_value = "1", value_parser = Positive, allow_negative_numbers = true)]
     pub speed: f64,
     /// Write the run summary (JSON) here (`-` for standard output).
     #[arg(long, value_name = "FILE")]
@@ -42,13 +43,9 @@ pub struct UpArgs {
     #[arg(long, value_name = "DIR", env = "FLEET_RUN_DIR")]
     pub run_dir: Option<PathBuf>,
     /// Give up after this many wall seconds.
-    #[arg(
-        long,
-        value_name = "SECS",
-        allow_negative_numbers = true,
-        default_value_t = 600.0
-    )]
-    pub timeout: f64,
+    #[arg(long, value_name = "SECS", default_value = "600", value_parser = Seconds::POSITIVE,
+          allow_negative_numbers = true)]
+    pub timeout: Duration,
     /// Benchmark the planning pipeline: start all robots, then the simulator, and write the
     /// timings (JSON) to this file.
     #[arg(long, value_name = "FILE")]
@@ -62,13 +59,9 @@ pub struct UpArgs {
     pub max_restarts: u32,
     /// Declare a robot lost when it is silent this many wall seconds (a killed process is
     /// found sooner, among iceoryx2's dead nodes).
-    #[arg(
-        long,
-        value_name = "SECS",
-        allow_negative_numbers = true,
-        default_value_t = 2.0
-    )]
-    pub failure_timeout: f64,
+    #[arg(long, value_name = "SECS", default_value = "2", value_parser = Seconds::POSITIVE,
+          allow_negative_numbers = true)]
+    pub failure_timeout: Duration,
     #[command(flatten)]
     pub planning: PlanningArgs,
 }
@@ -138,24 +131,6 @@ fn planning_args(p: &PlanningArgs) -> Result<Vec<String>, CliError> {
 /// output path is checked before anything starts; bad flags or a bad config are a
 /// [`CliError`] with exit code 2.
 pub fn run(args: &UpArgs) -> Result<u8, CliError> {
-    if !(args.speed.is_finite() && args.speed > 0.0) {
-        return Err(CliError::Usage(format!(
-            "--speed must be a positive number, found {}",
-            args.speed
-        )));
-    }
-    if !(args.timeout.is_finite() && args.timeout > 0.0) {
-        return Err(CliError::Usage(format!(
-            "--timeout must be a positive number of seconds, found {}",
-            args.timeout
-        )));
-    }
-    if !(args.failure_timeout.is_finite() && args.failure_timeout > 0.0) {
-        return Err(CliError::Usage(format!(
-            "--failure-timeout must be a positive number of seconds, found {}",
-            args.failure_timeout
-        )));
-    }
     // Every output is checked before the run: a path that cannot be written fails now,
     // not after minutes of running.
     if args.mcap.as_deref().is_some_and(|p| p.as_os_str() == "-") {
@@ -173,12 +148,12 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
     .into_iter()
     .flatten()
     {
-        crate::check_output_file(path).map_err(CliError::Usage)?;
+        crate::output::check_output_file(path)?;
     }
     let scenario = crate::runtime::load_scenario(args.config.as_deref())?;
     // (The figures' folder is made once the scenario is known to be good.)
     if let Some(dir) = &args.render {
-        crate::check_output_folder(dir).map_err(CliError::Usage)?;
+        crate::output::check_output_folder(dir)?;
     }
     let rotation_m = scenario.rotation_clearance_m();
     if args.planning.separation == SeparationArg::VertexEdge && rotation_m <= 0.0 {
@@ -213,7 +188,7 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
         run_dir: args.run_dir.clone(),
         events: args.events.clone(),
         planning_args: planning_args(&args.planning)?,
-        timeout: Duration::from_secs_f64(args.timeout),
+        timeout: args.timeout,
         progress: true,
         gate: args.timings.is_some(),
         restart: match args.restart {
@@ -221,13 +196,9 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
             RestartArg::Never => RestartPolicy::Never,
         },
         max_restarts: args.max_restarts,
-        failure_timeout: Duration::from_secs_f64(args.failure_timeout),
+        failure_timeout: args.failure_timeout,
     };
-    let (summary, ending, timings) =
-        supervise::up(&scenario, &options).map_err(|e| match e.exit_code() {
-            2 => CliError::Usage(e.to_string()),
-            _ => CliError::Failed(e.to_string()),
-        })?;
+    let (summary, ending, timings) = supervise::up(&scenario, &options)?;
     if let Some(path) = &args.summary {
         write_output(path, &summary.to_json())?;
     }
@@ -267,7 +238,10 @@ pub fn run(args: &UpArgs) -> Result<u8, CliError> {
     match ending {
         Ending::Completed => eprintln!("fleet up: {line}"),
         Ending::Interrupted => eprintln!("fleet up: interrupted; {line}"),
-        Ending::TimedOut => eprintln!("fleet up: timed out after {} s; {line}", args.timeout),
+        Ending::TimedOut => eprintln!(
+            "fleet up: timed out after {} s; {line}",
+            args.timeout.as_secs_f64()
+        ),
         Ending::SimulatorFailed => eprintln!("fleet up: the simulator failed; {line}"),
     }
     Ok(if ending == Ending::Completed {

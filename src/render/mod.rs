@@ -92,8 +92,17 @@ pub enum RenderError {
     NotFinite { frame: usize },
     #[error("trace event number {index} has the time {t_s} s, which is not a time in the run")]
     BadEventTime { index: usize, t_s: f64 },
-    #[error("cannot turn the figure into a PNG: {0}")]
-    Raster(String),
+    #[error("cannot turn the figure into a PNG: its SVG does not parse: {source}")]
+    Svg { source: resvg::usvg::Error },
+    #[error(
+        "the figure would be {width}x{height} pixels, more than a PNG figure may take; use SVG"
+    )]
+    TooManyPixels { width: u32, height: u32 },
+    #[error("cannot turn the figure into a PNG: cannot make a {width}x{height} pixel image")]
+    NoPixmap { width: u32, height: u32 },
+    /// tiny-skia's PNG error type is not reachable from here, so only its words are kept.
+    #[error("cannot turn the figure into a PNG: {message}")]
+    PngEncode { message: String },
     #[error("cannot encode the MCAP file: {0}")]
     Mcap(String),
     #[error("{path}: cannot write the file: {source}")]
@@ -109,7 +118,12 @@ impl RenderError {
     pub fn is_bad_input(&self) -> bool {
         !matches!(
             self,
-            RenderError::Raster(_) | RenderError::Mcap(_) | RenderError::Write { .. }
+            RenderError::Svg { .. }
+                | RenderError::TooManyPixels { .. }
+                | RenderError::NoPixmap { .. }
+                | RenderError::PngEncode { .. }
+                | RenderError::Mcap(_)
+                | RenderError::Write { .. }
         )
     }
 }

@@ -4,12 +4,12 @@
 //! `status` step reached. A robot that is late therefore costs time, never a collision.
 
 use crate::control::{
-    cell_centre_m, wrap_angle_rad, ControlError, PlanFollower, Pose, Target, TrackerSettings,
-    WaypointTracker, WheelSpeeds,
+    cell_centre_m, wrap_angle_rad, BodyParams, ControlError, ControllerGains, PlanFollower, Pose,
+    Target, TrackerSettings, WaypointTracker, WheelSpeeds,
 };
 use rustc_hash::FxHashMap;
 
-use crate::map::{BodyParams, CellIndex, ControllerGains, Grid};
+use crate::map::{CellIndex, Grid};
 
 /// Who must have reached which step of their path before this robot may start a move.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -212,7 +212,7 @@ impl Execution {
         self.reached as usize + 1 >= self.cells.len() && self.follower.is_finished(now_s)
     }
 
-    fn centre_m(&self, cell: CellIndex) -> (f64, f64) {
+    fn centre_m(&self, cell: CellIndex) -> nalgebra::Point2<f64> {
         let c = crate::map::Cell::new(cell % self.width, cell / self.width);
         cell_centre_m(c, self.cell_m)
     }
@@ -245,7 +245,7 @@ impl Execution {
         // drove up to it (four robots rotating round a 2 x 2 block came within 0.3 mm).
         let faces = |t: Target| {
             t.facing_rad
-                .is_none_or(|f| wrap_angle_rad(f - pose.heading_rad).abs() <= READY_FACING_RAD)
+                .is_none_or(|f| wrap_angle_rad(f - pose.heading_rad()).abs() <= READY_FACING_RAD)
         };
         let (mut may_enter, mut only_followed) = (!self.halted, !self.halted);
         if let Some(k) = self.follower.next_step().filter(|_| !self.halted) {

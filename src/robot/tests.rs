@@ -51,9 +51,9 @@ impl Harness {
             .poses()
             .iter()
             .map(|p| RobotState {
-                x_m: p.x_m,
-                y_m: p.y_m,
-                heading_rad: p.heading_rad,
+                x_m: p.x_m(),
+                y_m: p.y_m(),
+                heading_rad: p.heading_rad(),
                 phase: Phase::Joining as u32,
                 ..RobotState::default()
             })
@@ -164,9 +164,9 @@ impl Harness {
         let now = self.world.time_s();
         self.header.sim_time_s = now;
         for (i, p) in self.world.poses().to_vec().into_iter().enumerate() {
-            self.states[i].x_m = p.x_m;
-            self.states[i].y_m = p.y_m;
-            self.states[i].heading_rad = p.heading_rad;
+            self.states[i].x_m = p.x_m();
+            self.states[i].y_m = p.y_m();
+            self.states[i].heading_rad = p.heading_rad();
         }
         let header = self.header;
         let states = self.states.clone();

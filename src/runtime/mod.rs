@@ -13,7 +13,7 @@ pub mod sim;
 use std::path::{Path, PathBuf};
 
 use crate::bus::{BusError, RunNamespace};
-use crate::map::{MapError, Scenario};
+use crate::map::{Scenario, ScenarioError};
 
 pub use liveness::{process_alive, Liveness, Silence};
 pub use pace::Pace;
@@ -23,7 +23,7 @@ pub use rejections::Rejections;
 #[derive(Debug, thiserror::Error)]
 pub enum RuntimeError {
     #[error(transparent)]
-    Scenario(#[from] MapError),
+    Scenario(#[from] ScenarioError),
     #[error(transparent)]
     Bus(#[from] BusError),
     #[error("{0}")]
@@ -80,7 +80,7 @@ pub fn error_chain(e: &dyn std::error::Error) -> String {
 }
 
 /// The scenario a process runs: the file, or the embedded maze1 when none is given.
-pub fn load_scenario(config: Option<&Path>) -> Result<Scenario, MapError> {
+pub fn load_scenario(config: Option<&Path>) -> Result<Scenario, ScenarioError> {
     match config {
         Some(path) => crate::map::read_scenario(path),
         None => Ok(Scenario::default_scenario()),

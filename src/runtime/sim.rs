@@ -947,9 +947,9 @@ impl<'b> Simulator<'b> {
                 flags.set(RobotFlags::READY, rep.ready);
             }
             *s = RobotState {
-                x_m: p.x_m,
-                y_m: p.y_m,
-                heading_rad: p.heading_rad,
+                x_m: p.x_m(),
+                y_m: p.y_m(),
+                heading_rad: p.heading_rad(),
                 flags: flags.bits(),
                 owner: t.owner,
                 plan_seq: t.plan_seq,
