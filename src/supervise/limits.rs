@@ -21,32 +21,27 @@ pub fn shm_needed(robots: usize, cells: usize) -> u64 {
 /// Raises this process's soft limit of open files to its hard limit (the run's processes
 /// inherit it), and refuses a run that needs more than that.
 pub fn raise_file_limit(robots: usize) -> Result<(), RuntimeError> {
-    let mut limit = libc::rlimit {
-        rlim_cur: 0,
-        rlim_max: 0,
-    };
-    // SAFETY: getrlimit writes the two fields of the struct it is given, nothing else.
-    if unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut limit) } != 0 {
-        return Ok(());
-    }
-    if limit.rlim_cur < limit.rlim_max {
-        let raised = libc::rlimit {
-            rlim_cur: limit.rlim_max,
-            rlim_max: limit.rlim_max,
+    use rustix::process::{getrlimit, setrlimit, Resource, Rlimit};
+    let mut limit = getrlimit(Resource::Nofile);
+    if limit.current < limit.maximum {
+        let raised = Rlimit {
+            current: limit.maximum,
+            maximum: limit.maximum,
         };
-        // SAFETY: setrlimit reads the struct it is given; raising the soft limit up to the
-        // hard one is always allowed.
-        if unsafe { libc::setrlimit(libc::RLIMIT_NOFILE, &raised) } == 0 {
+        // Raising the soft limit up to the hard one is always allowed.
+        if setrlimit(Resource::Nofile, raised).is_ok() {
             limit = raised;
         }
     }
     let needed = files_needed(robots);
-    if (limit.rlim_cur as u64) < needed {
+    let shown = |l: Option<u64>| l.map_or("unlimited".to_string(), |v| v.to_string());
+    if limit.current.is_some_and(|c| c < needed) {
         return Err(RuntimeError::Limit(format!(
             "{robots} robots need about {needed} open files in the simulator, and the limit \
              is {} (hard limit {}): raise it, e.g. `ulimit -Hn {needed}` as root or in \
              /etc/security/limits.conf, then `ulimit -n {needed}`",
-            limit.rlim_cur, limit.rlim_max
+            shown(limit.current),
+            shown(limit.maximum)
         )));
     }
     Ok(())
@@ -55,9 +50,10 @@ pub fn raise_file_limit(robots: usize) -> Result<(), RuntimeError> {
 /// Refuses a run that would fill /dev/shm (a process whose shared memory cannot be backed
 /// dies of SIGBUS when it touches it).
 pub fn check_shm_space(robots: usize, cells: usize) -> Result<(), RuntimeError> {
-    let Some(free) = free_bytes("/dev/shm") else {
+    let Ok(stat) = rustix::fs::statvfs("/dev/shm") else {
         return Ok(());
     };
+    let free = stat.f_bavail * stat.f_frsize;
     let needed = shm_needed(robots, cells);
     if free < needed {
         return Err(RuntimeError::Limit(format!(
@@ -71,17 +67,6 @@ pub fn check_shm_space(robots: usize, cells: usize) -> Result<(), RuntimeError> 
     Ok(())
 }
 
-fn free_bytes(path: &str) -> Option<u64> {
-    let c_path = std::ffi::CString::new(path).ok()?;
-    // SAFETY: statvfs writes the struct it is given; a zeroed statvfs is a valid value.
-    let mut stat: libc::statvfs = unsafe { std::mem::zeroed() };
-    // SAFETY: the path is a NUL-terminated string that outlives the call.
-    if unsafe { libc::statvfs(c_path.as_ptr(), &mut stat) } != 0 {
-        return None;
-    }
-    Some(stat.f_bavail as u64 * stat.f_frsize as u64)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -89,16 +74,12 @@ mod tests {
     #[test]
     fn the_file_limit_is_raised_to_the_hard_limit_and_a_fleet_beyond_it_is_refused() {
         raise_file_limit(8).unwrap();
-        let mut limit = libc::rlimit {
-            rlim_cur: 0,
-            rlim_max: 0,
-        };
-        // SAFETY: as in `raise_file_limit`.
-        unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut limit) };
-        assert_eq!(limit.rlim_cur, limit.rlim_max);
-        let too_many = (limit.rlim_max as usize) / 8;
-        let e = raise_file_limit(too_many).unwrap_err().to_string();
-        assert!(e.contains("open files") && e.contains("ulimit"), "{e}");
+        let limit = rustix::process::getrlimit(rustix::process::Resource::Nofile);
+        assert_eq!(limit.current, limit.maximum);
+        if let Some(hard) = limit.maximum {
+            let e = raise_file_limit(hard as usize / 8).unwrap_err().to_string();
+            assert!(e.contains("open files") && e.contains("ulimit"), "{e}");
+        }
     }
 
     #[test]
