@@ -128,9 +128,15 @@ pub struct ServiceSettings {
 /// (a monitor, a by-hand observer, a restarted process whose old node is not yet cleaned up).
 pub const EXTRA_NODES: usize = 8;
 
-/// A robot reports at least this often (wall time), so that a live robot is seen as live.
-/// Reports go to the simulator alone, N a period for the whole fleet.
+/// A robot reports at least this often (wall time) while the clock runs, so that a live
+/// robot is seen as live (it reports on every tick anyway). Reports go to the simulator
+/// alone, N a period for the whole fleet.
 pub const HEARTBEAT: Duration = Duration::from_millis(200);
+/// The heartbeat while the clock holds (the planning chain): the simulator counts silence
+/// as a loss then only after its start-up grace (20 s or more), and finds a dead process by
+/// its pid, while every wake-up of a robot that only waits for its turn takes CPU from the
+/// robot whose turn it is.
+pub const HEARTBEAT_HOLDING: Duration = Duration::from_secs(1);
 
 /// Samples in the pool of the world publisher, and of the schedule publisher. iceoryx2 sizes
 /// a pool for the worst case, a sample in every subscriber's queue and hands (2 × (N + 8) + 1

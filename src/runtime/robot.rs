@@ -13,6 +13,7 @@ use crate::map::Scenario;
 use crate::protocol::{
     own_incarnation, validate_world, PathFlags, PathHeader, Phase, RobotReport, RobotState,
     RunShape, ScheduleBlock, ScheduleHeader, ScheduleView, WireCell, WorldHeader, HEARTBEAT,
+    HEARTBEAT_HOLDING,
 };
 use crate::robot::{Actions, Agent, OutgoingPath, WorldView};
 
@@ -32,8 +33,10 @@ const NO_SIM_YET_NOTICE: Duration = Duration::from_secs(10);
 const OWNER_CONFLICT_PATIENCE: Duration = Duration::from_secs(3);
 /// How often the publishers connect late subscribers (and deliver them the history).
 const CONNECT_EVERY: Duration = Duration::from_millis(50);
-/// The longest sleep between two passes.
-const IDLE: Duration = Duration::from_millis(100);
+/// The longest sleep between two passes. While the clock runs every world sample wakes the
+/// robot; while it holds, its doorbell and the world's news do, and a pass a half-second
+/// sends its heartbeat and watches the simulator.
+const IDLE: Duration = Duration::from_millis(500);
 
 /// What `fleet-robot` is told.
 #[derive(Debug, Clone)]
@@ -123,6 +126,14 @@ struct RobotProcess<'b> {
     hold_turn: Option<Duration>,
     /// Rung while its turn was held off: it looks once the hold is over.
     rung_while_held: bool,
+    /// It has received a schedule sample (and so mapped the schedule's samples).
+    schedule_seen: bool,
+    /// The newest world sample said the clock runs.
+    clock_running: bool,
+    /// When the current pass began, and when it had taken in the world (for the planning
+    /// chain's debug lines).
+    pass_started: Instant,
+    world_done: Instant,
     run_over: bool,
 }
 
@@ -152,11 +163,16 @@ impl<'b> RobotProcess<'b> {
             started: Instant::now(),
             hold_turn: options.hold_turn,
             rung_while_held: false,
+            schedule_seen: false,
+            clock_running: false,
+            pass_started: Instant::now(),
+            world_done: Instant::now(),
             run_over: false,
         })
     }
 
     fn pass(&mut self, wake: Wake) -> Result<Flow, RuntimeError> {
+        self.pass_started = Instant::now();
         if self
             .last_connect
             .is_none_or(|t| t.elapsed() >= CONNECT_EVERY)
@@ -167,14 +183,19 @@ impl<'b> RobotProcess<'b> {
             self.last_connect = Some(Instant::now());
         }
         let (mut actions, wheels) = self.take_world()?;
+        self.world_done = Instant::now();
         if let Some(p) = actions.publish.take() {
             self.publish(p)?;
         }
         let rung = wake.fired(1) || self.rung_while_held;
         let held = self.hold_turn.is_some_and(|d| self.started.elapsed() < d);
+        // The first schedule sample a process receives maps the publisher's data segment
+        // (tens of microseconds for its megabytes of samples): taken while the robot waits,
+        // not at its turn, where it would lie on the planning chain.
+        let unmapped = !self.schedule_seen && self.sim.pid.is_some() && self.agent.is_planning();
         if held && rung {
             self.rung_while_held = true;
-        } else if rung || actions.read_schedule {
+        } else if rung || actions.read_schedule || unmapped {
             self.rung_while_held = false;
             if let Some(p) = self.take_schedule()? {
                 self.publish(p)?;
@@ -205,6 +226,7 @@ impl<'b> RobotProcess<'b> {
             answered_s,
             run_over,
             conflict_since,
+            clock_running,
             ..
         } = self;
         world_in.drain(|origin, header, robots| {
@@ -240,6 +262,7 @@ impl<'b> RobotProcess<'b> {
                 None => *conflict_since = None,
             }
             *run_over |= header.run_over();
+            *clock_running = header.clock_running();
         })?;
         Ok((actions, wheels))
     }
@@ -256,8 +279,12 @@ impl<'b> RobotProcess<'b> {
             sim,
             rejections,
             id,
+            pass_started,
+            world_done,
+            schedule_seen,
             ..
         } = self;
+        let drain_started = Instant::now();
         schedule_in.drain(|origin, header, blocks| {
             let pid = sender_pid(origin);
             if sim.pid != Some(pid) {
@@ -269,6 +296,8 @@ impl<'b> RobotProcess<'b> {
                 );
                 return;
             }
+            *schedule_seen = true;
+            let received = Instant::now();
             let view = match ScheduleView::new(header, blocks, n, cells) {
                 Ok(view) => view,
                 Err(e) => return rejections.reject(pid, "schedule", "layout", &e),
@@ -279,6 +308,10 @@ impl<'b> RobotProcess<'b> {
                 tracing::debug!(
                     target: "fleet::chain",
                     robot = *id,
+                    to_turn_us = (started - *pass_started).as_micros() as u64,
+                    world_us = (*world_done - *pass_started).as_micros() as u64,
+                    receive_us = (received - drain_started).as_micros() as u64,
+                    view_us = (started - received).as_micros() as u64,
                     search_us = started.elapsed().as_micros() as u64,
                     "turn"
                 );
@@ -330,7 +363,12 @@ impl<'b> RobotProcess<'b> {
         wheels: Option<crate::control::WheelSpeeds>,
     ) -> Result<(), RuntimeError> {
         let changed = self.agent.take_changed();
-        let due = self.last_report.is_none_or(|t| t.elapsed() >= HEARTBEAT);
+        let heartbeat = if self.clock_running {
+            HEARTBEAT
+        } else {
+            HEARTBEAT_HOLDING
+        };
+        let due = self.last_report.is_none_or(|t| t.elapsed() >= heartbeat);
         if !(changed || due || wheels.is_some()) {
             return Ok(());
         }

@@ -418,13 +418,15 @@ impl<'b> Simulator<'b> {
         let grid = &self.scenario.grid;
         let n = self.robots.len();
         let rejections = &mut self.rejections;
-        self.reports_in.drain(|origin, wire| {
+        let draining = Instant::now();
+        let taken = self.reports_in.drain(|origin, wire| {
             let pid = sender_pid(origin);
             match validate_report(&wire, grid, n) {
                 Ok(r) => reports.push((pid, r)),
                 Err(e) => rejections.reject(pid, "report", e.kind(), &e),
             }
         })?;
+        tracing::trace!(target: "fleet::chain", taken, drain_us = draining.elapsed().as_micros() as u64, "reports drained");
         for (pid, report) in reports {
             self.on_report(pid, report)?;
         }
@@ -491,13 +493,17 @@ impl<'b> Simulator<'b> {
             max_path_len: self.bus.shape().max_path_len,
         };
         let rejections = &mut self.rejections;
-        self.paths_in.drain(|origin, header, cells| {
+        let draining = Instant::now();
+        let taken = self.paths_in.drain(|origin, header, cells| {
             let pid = sender_pid(origin);
             match validate_path(header, cells, &context) {
                 Ok(p) => paths.push((pid, p)),
                 Err(e) => rejections.reject(pid, "path", e.kind(), &e),
             }
         })?;
+        if taken > 0 {
+            tracing::debug!(target: "fleet::chain", taken, drain_us = draining.elapsed().as_micros() as u64, "paths drained");
+        }
         for (pid, path) in paths {
             self.on_path(pid, path);
         }
@@ -867,11 +873,16 @@ impl<'b> Simulator<'b> {
         if self.schedule_dirty {
             return Ok(());
         }
-        self.news_pending = true;
         let h = &mut self.header;
+        let final_now = u32::from(self.host.is_final());
+        // The robots act on a final plan and on rejoins: those are news. A path of the chain
+        // is news only to the robot whose turn comes next, which its doorbell tells.
+        if h.schedule_final != final_now || h.rejoins != self.host.rejoins() {
+            self.news_pending = true;
+        }
         h.schedule_version = self.host.version();
         h.schedule_epoch = self.host.stamp().epoch;
-        h.schedule_final = u32::from(self.host.is_final());
+        h.schedule_final = final_now;
         h.rejoins = self.host.rejoins();
         for r in std::mem::take(&mut self.rings) {
             tracing::debug!(target: "fleet::chain", robot = r + 1, "ring");

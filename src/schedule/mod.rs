@@ -552,6 +552,12 @@ impl ScheduleHost {
 
     fn bring_up_to_date(&self, w: &mut ScheduleWriter<'_>) -> Result<(), TableFull> {
         let fresh = w.mark.version != self.version || w.mark.seq as usize > self.log.len();
+        tracing::trace!(
+            target: "fleet::chain",
+            fresh,
+            behind = self.log.len() as u64 - w.mark.seq.min(self.log.len() as u64),
+            "schedule sample"
+        );
         if fresh {
             w.mark.version = 0;
             w.mark.seq = 0;
