@@ -337,8 +337,9 @@ fn ctrl_c_ends_the_run_cleanly_with_exit_1() {
 
 #[test]
 fn a_run_cut_short_by_its_timeout_leaves_no_process_and_no_shared_memory() {
-    // 64 robots in real time need minutes; after 4 s the supervisor stops them all, most by
-    // SIGKILL, and what their dead nodes leave must go with the run.
+    // 64 robots in real time need minutes; after 4 s the supervisor stops them all (asked to
+    // stop, each leaves by itself; a hung one would be killed), and whatever the run leaves
+    // must go with it. The summary keeps what the simulator saw so far.
     let mut run = Run::new("timeout");
     let summary = run.file("summary.json");
     let config = repo("configs/warehouse-64.toml");
@@ -358,11 +359,13 @@ fn a_run_cut_short_by_its_timeout_leaves_no_process_and_no_shared_memory() {
     let log = run.log();
     assert_eq!(code, 1, "log:\n{log}");
     assert!(log.contains("fleet up: timed out after 4 s"), "log:\n{log}");
+    let summary = run.summary();
+    assert!(summary["reached"].as_u64().unwrap() < 64);
+    assert_eq!(summary["collisions"], 0);
     assert!(
-        log.contains("still running at the end of the run; killing it"),
-        "log:\n{log}"
+        summary["min_clearance_m"].as_f64().is_some_and(|c| c > 0.0),
+        "the clearance seen so far is kept: {summary}"
     );
-    assert!(run.summary()["reached"].as_u64().unwrap() < 64);
     assert!(
         run.wait_for_no_processes(std::time::Duration::from_secs(10)),
         "log:\n{log}"

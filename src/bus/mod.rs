@@ -36,7 +36,7 @@ pub use iceoryx2::config::Config;
 pub use iceoryx2::service::ipc::Service as Ipc;
 pub use iceoryx2::service::local::Service as Local;
 
-pub use census::NodeCensus;
+pub use census::{process_alive, NodeCensus};
 pub use event_loop::{run_loop, run_until_error, Flow, LoopEnd, Wake};
 pub use namespace::{RunNamespace, DEFAULT_RUN_BASE};
 pub use ports::{Bell, Doorbell, Inlet, Outlet, Reader};
@@ -70,6 +70,10 @@ pub enum BusError {
         #[source]
         source: Cause,
     },
+    #[error("the run `{name}` is in use ({processes} of its processes live): choose another --run name, or end that run")]
+    RunInUse { name: String, processes: usize },
+    #[error("process {pid} is the hub of this run already (its simulator, or its bridge)")]
+    HubTaken { pid: u32 },
     #[error("{}: this process already runs with another iceoryx2 config", path.display())]
     ConfigInUse { path: std::path::PathBuf },
     #[error("cannot create the iceoryx2 node `{name}`")]

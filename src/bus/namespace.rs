@@ -2,11 +2,20 @@
 //! config file under the run directory, which every process of the run loads first. Runs (and
 //! parallel tests) therefore never see each other's services, and a run's shared-memory files
 //! can be found and removed by their prefix.
+//!
+//! The run folder is its user's alone (mode 0700); in it lie the run's secret (see
+//! [`crate::protocol::admission`]) and the hub file, which names the process that speaks to
+//! the robots as the simulator of the run (robots trust no other world publisher).
 
 use std::path::{Path, PathBuf};
 
+use std::io::{Read, Write};
+use std::os::unix::fs::{DirBuilderExt, OpenOptionsExt};
+
 use iceoryx2::config::Config;
 use iceoryx2::prelude::{FilePath, SemanticString};
+
+use crate::protocol::RunSecret;
 
 use super::{cause_of, BusError};
 
@@ -114,12 +123,128 @@ impl RunNamespace {
         format!("{}/", self.root_path().display())
     }
 
-    fn write_config(&self) -> Result<(), BusError> {
-        let io = |source| BusError::RunDir {
+    fn io(&self) -> impl Fn(std::io::Error) -> BusError + '_ {
+        |source| BusError::RunDir {
             path: self.dir.clone(),
             source,
+        }
+    }
+
+    /// Makes the run folder (the user's alone) and its secret, if they are not there yet.
+    fn prepare(&self) -> Result<(), BusError> {
+        let io = self.io();
+        if let Some(base) = self.dir.parent() {
+            std::fs::create_dir_all(base).map_err(&io)?;
+        }
+        match std::fs::DirBuilder::new().mode(0o700).create(&self.dir) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+            Err(e) => return Err(io(e)),
+        }
+        std::fs::DirBuilder::new()
+            .recursive(true)
+            .mode(0o700)
+            .create(self.root_path())
+            .map_err(&io)?;
+        if !self.secret_file().exists() {
+            let mut bytes = [0u8; 16];
+            std::fs::File::open("/dev/urandom")
+                .and_then(|mut f| f.read_exact(&mut bytes))
+                .map_err(&io)?;
+            // Created whole under a private name and linked in: the first process's secret
+            // stands, and nobody reads half of one.
+            let tmp = self.dir.join(format!(".secret.{}", std::process::id()));
+            std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .mode(0o600)
+                .open(&tmp)
+                .and_then(|mut f| f.write_all(&bytes))
+                .map_err(&io)?;
+            let linked = std::fs::hard_link(&tmp, self.secret_file());
+            let _ = std::fs::remove_file(&tmp);
+            match linked {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+                Err(e) => return Err(io(e)),
+            }
+        }
+        Ok(())
+    }
+
+    fn secret_file(&self) -> PathBuf {
+        self.dir.join("secret")
+    }
+
+    /// The run's secret (see [`crate::protocol::admission`]).
+    pub fn secret(&self) -> Result<RunSecret, BusError> {
+        let mut bytes = [0u8; 16];
+        std::fs::File::open(self.secret_file())
+            .and_then(|mut f| f.read_exact(&mut bytes))
+            .map_err(self.io())?;
+        Ok(RunSecret(bytes))
+    }
+
+    fn hub_file(&self) -> PathBuf {
+        self.dir.join("hub.pid")
+    }
+
+    /// Names this process as the run's hub (the simulator, or a host's bridge): the process
+    /// whose world and schedule the robots of this folder trust. Refused when another live
+    /// process is the hub already.
+    pub fn become_hub(&self) -> Result<(), BusError> {
+        if let Some(pid) = self.hub() {
+            if pid != std::process::id() && super::process_alive(pid) {
+                return Err(BusError::HubTaken { pid });
+            }
+        }
+        let tmp = self.dir.join(format!(".hub.pid.{}", std::process::id()));
+        std::fs::write(&tmp, std::process::id().to_string()).map_err(self.io())?;
+        std::fs::rename(&tmp, self.hub_file()).map_err(self.io())
+    }
+
+    /// The run's hub, if one has named itself.
+    pub fn hub(&self) -> Option<u32> {
+        std::fs::read_to_string(self.hub_file())
+            .ok()
+            .and_then(|t| t.trim().parse().ok())
+    }
+
+    /// Claims the run's name for a new run (`fleet up`): refused when a process of the run
+    /// still lives (its name is in use), and a folder a dead run left is cleared first.
+    pub fn claim(&self) -> Result<(), BusError> {
+        if self.dir.exists() {
+            let live = self.live_nodes();
+            let hub = self.hub().filter(|&pid| super::process_alive(pid));
+            if live > 0 || hub.is_some() {
+                return Err(BusError::RunInUse {
+                    name: self.name.clone(),
+                    processes: live.max(1),
+                });
+            }
+            self.remove();
+        }
+        Ok(())
+    }
+
+    /// How many live iceoryx2 nodes the run has.
+    fn live_nodes(&self) -> usize {
+        let Ok(config) = self.config() else {
+            return 0;
         };
-        std::fs::create_dir_all(self.root_path()).map_err(io)?;
+        let mut live = 0;
+        let _ = iceoryx2::node::Node::<iceoryx2::service::ipc::Service>::list(&config, |state| {
+            if matches!(state, iceoryx2::node::NodeState::Alive(_)) {
+                live += 1;
+            }
+            iceoryx2::prelude::CallbackProgression::Continue
+        });
+        live
+    }
+
+    fn write_config(&self) -> Result<(), BusError> {
+        let io = self.io();
+        self.prepare()?;
         let text = format!(
             "# iceoryx2 config of the fleet run `{}`, generated; every process of the run loads it.\n\
              [global]\nprefix = \"{}\"\nroot-path = \"{}\"\n",
@@ -132,7 +257,7 @@ impl RunNamespace {
         let tmp = self
             .dir
             .join(format!(".iceoryx2.toml.{}", std::process::id()));
-        std::fs::write(&tmp, text).map_err(io)?;
+        std::fs::write(&tmp, text).map_err(&io)?;
         std::fs::rename(&tmp, self.config_file()).map_err(io)
     }
 

@@ -348,6 +348,9 @@ pub struct RobotReport {
     pub sim_time_s: f64,
     pub left_rad_s: f64,
     pub right_rad_s: f64,
+    /// That this process may drive this robot (see [`super::admission`]); the simulator
+    /// checks it when it admits a process for a body.
+    pub proof: [u64; 2],
 }
 
 impl RobotReport {
@@ -377,7 +380,7 @@ mod tests {
         assert_eq!(std::mem::size_of::<PathHeader>(), 32);
         assert_eq!(std::mem::size_of::<WorldHeader>(), 72);
         assert_eq!(std::mem::size_of::<RobotState>(), 64);
-        assert_eq!(std::mem::size_of::<RobotReport>(), 64);
+        assert_eq!(std::mem::size_of::<RobotReport>(), 80);
         assert_eq!(std::mem::size_of::<WireCell>(), 4);
     }
 }

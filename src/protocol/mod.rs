@@ -22,6 +22,7 @@
 //!
 //! This module only derives iceoryx2's `ZeroCopySend` marker; opening services is [`crate::bus`].
 
+pub mod admission;
 mod messages;
 mod schedule;
 mod validate;
@@ -30,6 +31,7 @@ use std::time::Duration;
 
 use crate::map::Grid;
 
+pub use admission::RunSecret;
 pub use messages::{
     every_body_driven, PathFlags, PathHeader, Phase, ReportFlags, RobotFlags, RobotReport,
     RobotState, Stamp, WireCell, WorldFlags, WorldHeader,

@@ -120,6 +120,8 @@ pub struct Report {
     /// Wheel speeds (left, right, rad/s) for the world sample of `sim_time_s`.
     pub wheels: Option<(f64, f64)>,
     pub incarnation: u32,
+    /// See [`RobotReport::proof`].
+    pub proof: [u64; 2],
 }
 
 impl Report {
@@ -143,6 +145,7 @@ impl Report {
             sim_time_s: self.sim_time_s,
             left_rad_s: left,
             right_rad_s: right,
+            proof: self.proof,
         }
     }
 }
@@ -266,6 +269,7 @@ pub fn validate_report(
             .contains(ReportFlags::WHEELS)
             .then_some((report.left_rad_s, report.right_rad_s)),
         incarnation: report.incarnation,
+        proof: report.proof,
     })
 }
 

@@ -272,6 +272,7 @@ impl Agent {
             sim_time_s: now_s,
             wheels: None,
             incarnation: self.incarnation,
+            proof: [0; 2],
         }
     }
 

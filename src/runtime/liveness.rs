@@ -3,23 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-/// Whether the process `pid` runs: it has a `/proc` entry and is not a zombie. Cheap (one
-/// small read), so the simulator checks every driver's process several times a second: a
-/// killed robot is found within that, with 1000 robots as with 10, where listing iceoryx2's
-/// nodes costs about 0.12 ms a node.
-pub fn process_alive(pid: u32) -> bool {
-    if pid == 0 {
-        return false;
-    }
-    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
-        // The state follows the command name, which is in parentheses and may hold spaces.
-        Ok(stat) => stat
-            .rsplit_once(')')
-            .and_then(|(_, rest)| rest.split_whitespace().next())
-            .is_some_and(|state| state != "Z" && state != "X"),
-        Err(_) => false,
-    }
-}
+pub use crate::bus::process_alive;
 
 /// How long silence may last.
 #[derive(Debug, Clone, Copy, PartialEq)]

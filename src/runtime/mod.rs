@@ -58,7 +58,7 @@ impl RuntimeError {
     pub fn exit_code(&self) -> u8 {
         match self {
             RuntimeError::Scenario(_) | RuntimeError::Usage(_) => 2,
-            RuntimeError::Bus(BusError::BadRunName { .. }) => 2,
+            RuntimeError::Bus(BusError::BadRunName { .. } | BusError::RunInUse { .. }) => 2,
             _ => 1,
         }
     }

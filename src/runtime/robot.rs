@@ -62,7 +62,8 @@ pub fn run(options: &RobotOptions) -> Result<u8, RuntimeError> {
     let mut agent = Agent::new(&scenario, options.id, incarnation)
         .map_err(|e| RuntimeError::Usage(e.to_string()))?;
     agent.prepare();
-    let (_ns, config) = enter_run(&options.run, options.run_dir.as_deref())?;
+    let (ns, config) = enter_run(&options.run, options.run_dir.as_deref())?;
+    let proof = crate::protocol::admission::proof(&ns.secret()?, options.id as u32, incarnation);
     let shape = RunShape::new(scenario.robots.len(), &scenario.grid);
     let bus = Bus::<Ipc>::join(
         &config,
@@ -73,6 +74,8 @@ pub fn run(options: &RobotOptions) -> Result<u8, RuntimeError> {
     let world_in = bus.world_inlet()?;
     let doorbell = bus.doorbell(options.id)?;
     let mut robot = RobotProcess::new(&bus, &world_in, &scenario, agent, options)?;
+    robot.proof = proof;
+    robot.ns = Some(ns);
     if let Some(d) = options.hold_turn {
         tracing::warn!(
             robot = options.id,
@@ -95,8 +98,8 @@ pub fn run(options: &RobotOptions) -> Result<u8, RuntimeError> {
     })
 }
 
-/// What a robot knows of the simulator: which process it is (the first world publisher
-/// heard), and when it last heard it.
+/// What a robot knows of the simulator: which process it is (the run's hub, as the run
+/// folder names it), and when it last heard it.
 #[derive(Debug, Default)]
 struct SimWatch {
     pid: Option<u32>,
@@ -115,6 +118,10 @@ struct RobotProcess<'b> {
     paths_out: Outlet<Ipc, [WireCell], PathHeader>,
     reports_out: Outlet<Ipc, RobotReport, ()>,
     sim: SimWatch,
+    /// The run's folder, where the hub is named.
+    ns: Option<crate::bus::RunNamespace>,
+    /// This process's admission proof, sent in every report.
+    proof: [u64; 2],
     rejections: Rejections,
     heartbeat: u64,
     last_report: Option<Instant>,
@@ -154,6 +161,8 @@ impl<'b> RobotProcess<'b> {
             agent,
             id: options.id,
             sim: SimWatch::default(),
+            ns: None,
+            proof: [0; 2],
             rejections: Rejections::default(),
             heartbeat: 0,
             last_report: None,
@@ -181,6 +190,11 @@ impl<'b> RobotProcess<'b> {
             self.paths_out.update_connections()?;
             self.reports_out.update_connections()?;
             self.last_connect = Some(Instant::now());
+        }
+        if self.sim.pid.is_none() {
+            // The simulator names itself in the run folder as it starts (a robot started by
+            // hand may be there first).
+            self.sim.pid = self.ns.as_ref().and_then(crate::bus::RunNamespace::hub);
         }
         let (mut actions, wheels) = self.take_world()?;
         self.world_done = Instant::now();
@@ -231,12 +245,12 @@ impl<'b> RobotProcess<'b> {
         } = self;
         world_in.drain(|origin, header, robots| {
             let pid = sender_pid(origin);
-            if *sim.pid.get_or_insert(pid) != pid {
+            if sim.pid != Some(pid) {
                 rejections.reject(
                     pid,
                     "world",
                     "second publisher",
-                    &"a world sample from a second world publisher",
+                    &"a world sample from a second world publisher, not the run's simulator",
                 );
                 return;
             }
@@ -375,6 +389,7 @@ impl<'b> RobotProcess<'b> {
         self.heartbeat += 1;
         let mut report = self.agent.report(self.heartbeat, self.answered_s.max(0.0));
         report.wheels = wheels.map(|w| (w.left_rad_s, w.right_rad_s));
+        report.proof = self.proof;
         let wire = report.to_wire(&self.scenario.grid);
         if changed || wheels.is_some() {
             self.reports_out.send(wire)?;

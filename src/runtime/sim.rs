@@ -115,6 +115,9 @@ pub struct SimResult {
     pub unreachable: Vec<usize>,
     /// Robots (1-based) that ended the run lost.
     pub lost: Vec<usize>,
+    /// Robots (1-based) whose bodies stood on their goal cells at the end: who arrived, as
+    /// the simulator sees it.
+    pub on_goal: Vec<usize>,
     /// Planning rounds after the first: repair rounds, and every replan after a loss.
     pub replans: u32,
     /// Fault generations: how often a robot was declared lost.
@@ -197,6 +200,8 @@ struct Tracked {
     answered_s: f64,
     /// Told the log that a second process claims it (once per newcomer).
     told_claim: bool,
+    /// Told the log that it claims an arrival its body does not show.
+    told_false_arrival: bool,
 }
 
 impl Tracked {
@@ -234,11 +239,15 @@ pub fn run(options: &SimOptions) -> Result<SimResult, RuntimeError> {
         crate::check_output_file(path).map_err(RuntimeError::Usage)?;
     }
     let scenario = load_scenario(options.config.as_deref())?;
-    let (_ns, config) = enter_run(&options.run, options.run_dir.as_deref())?;
+    let (ns, config) = enter_run(&options.run, options.run_dir.as_deref())?;
+    let secret = ns.secret()?;
     let shape = RunShape::new(scenario.robots.len(), &scenario.grid);
     let bus = Bus::<Ipc>::join(&config, "sim", shape, Role::Hub)?;
+    // The robots trust the world and schedule of the process the run folder names.
+    ns.become_hub()?;
     let reports_in = bus.report_inlet()?;
     let mut sim = Simulator::new(&bus, &reports_in, &scenario, options)?;
+    sim.secret = Some(secret);
     let outcome = run_until_error(
         &[reports_in.listener()],
         Some(sim.interval),
@@ -310,6 +319,8 @@ struct Simulator<'b> {
     rejections: Rejections,
     states: Vec<RobotState>,
     header: WorldHeader,
+    /// The run's secret, which admission proofs are checked against.
+    secret: Option<crate::protocol::RunSecret>,
 }
 
 impl<'b> Simulator<'b> {
@@ -366,6 +377,7 @@ impl<'b> Simulator<'b> {
                 robots: n as u32,
                 ..WorldHeader::default()
             },
+            secret: None,
             bus,
             scenario,
             options,
@@ -435,7 +447,37 @@ impl<'b> Simulator<'b> {
 
     fn on_report(&mut self, pid: u32, report: Report) -> Result<(), RuntimeError> {
         let r = report.robot;
+        let admitted = self.secret.as_ref().is_some_and(|secret| {
+            crate::protocol::admission::admits(secret, r as u32 + 1, pid, report.proof)
+        });
         let t = &mut self.robots[r];
+        if t.owner != pid && !admitted {
+            // Not the driver, and no proof that it may become one: heard, and ignored.
+            self.rejections.reject(
+                pid,
+                "report",
+                "not admitted",
+                &format_args!(
+                    "a report for robot {} from a process that may not drive it",
+                    r + 1
+                ),
+            );
+            return Ok(());
+        }
+        if report.stamp.generation > self.generation {
+            self.rejections.reject(
+                pid,
+                "report",
+                "future generation",
+                &format_args!(
+                    "robot {}'s report is of generation {}, the run is at {}",
+                    r + 1,
+                    report.stamp.generation,
+                    self.generation
+                ),
+            );
+            return Ok(());
+        }
         if t.owner == 0 && !t.lost {
             // The first process heard for a body nobody drives drives it.
             t.owner = pid;
@@ -767,15 +809,37 @@ impl<'b> Simulator<'b> {
         let generation = self.generation;
         let timeout = self.options.failure_timeout;
         let rejoin_wait = self.options.rejoin_wait;
-        let finished = self.robots.iter().all(|t| {
-            if t.lost {
+        let mut finished = true;
+        for r in 0..self.robots.len() {
+            let t = &self.robots[r];
+            let done = if t.lost {
                 let waited = t.lost_since.is_some_and(|l| l.elapsed() >= rejoin_wait);
                 let coming = t.newcomer.is_some_and(|(_, h)| h.elapsed() < timeout);
                 waited && !coming
+            } else if t.is_done(generation) && t.phase() == Some(Phase::Arrived) {
+                // What the simulator sees is the truth: a robot has arrived when its body
+                // stands on its goal, whatever its process says.
+                let on_goal = self.on_goal(r);
+                if !on_goal && !t.told_false_arrival {
+                    let p = self.world.poses()[r];
+                    let goal = self.scenario.robots[r].goal;
+                    tracing::warn!(
+                        robot = r + 1,
+                        x_m = p.x_m(),
+                        y_m = p.y_m(),
+                        goal_x = goal.x,
+                        goal_y = goal.y,
+                        "a robot reports that it arrived, but its body is not on its goal; \
+                         ignored"
+                    );
+                    self.robots[r].told_false_arrival = true;
+                }
+                on_goal
             } else {
                 t.is_done(generation)
-            }
-        });
+            };
+            finished &= done;
+        }
         if finished {
             self.over_since = Some(Instant::now());
             self.news_pending = true;
@@ -980,6 +1044,24 @@ impl<'b> Simulator<'b> {
         }
     }
 
+    /// Whether robot `r` has no path in the final plan (the schedule says so, not the robot;
+    /// before the plan is final, what it reported).
+    fn has_no_path(&self, r: usize) -> bool {
+        if self.host.is_final() {
+            let outcome = self.host.outcomes().get(r).and_then(Option::as_ref);
+            self.host.is_member(r) && outcome.is_none_or(|o| o.cells().is_none())
+        } else {
+            self.robots[r].phase() == Some(Phase::NoPath)
+        }
+    }
+
+    /// Whether robot `r`'s body stands on its goal cell (within a quarter cell of its centre).
+    fn on_goal(&self, r: usize) -> bool {
+        let s = self.scenario;
+        let goal = crate::control::cell_centre_m(s.robots[r].goal, s.cell_m);
+        self.world.poses()[r].distance_m(goal) <= 0.25 * s.cell_m
+    }
+
     fn result(&self) -> SimResult {
         let phase_name = |t: &Tracked| {
             if t.lost {
@@ -999,13 +1081,14 @@ impl<'b> Simulator<'b> {
                 .map(|t| phase_name(t).to_string())
                 .collect(),
             unreachable: (0..n)
-                .filter(|&r| !self.robots[r].lost && self.robots[r].phase() == Some(Phase::NoPath))
+                .filter(|&r| !self.robots[r].lost && self.has_no_path(r))
                 .map(|r| r + 1)
                 .collect(),
             lost: (0..n)
                 .filter(|&r| self.robots[r].lost)
                 .map(|r| r + 1)
                 .collect(),
+            on_goal: (0..n).filter(|&r| self.on_goal(r)).map(|r| r + 1).collect(),
             replans: self.replans,
             generations: self.generation,
             robots: self

@@ -169,11 +169,20 @@ struct Watch {
     all_connected: Option<Instant>,
     /// The first world sample that said the plan of generation 0 was final.
     planned: Option<Instant>,
+    /// What the newest world sample showed, for a summary without the simulator's result
+    /// (a run cut short): collisions so far, the least clearance, the bodies on their goals.
+    seen: summary::Seen,
+    goals: Vec<crate::map::Cell>,
+    cell_m: f64,
 }
 
 impl Watch {
-    fn new(robots: usize, events: events::EventLog) -> Self {
+    fn new(scenario: &Scenario, events: events::EventLog) -> Self {
+        let robots = scenario.robots.len();
         Self {
+            seen: summary::Seen::default(),
+            goals: scenario.robots.iter().map(|r| r.goal).collect(),
+            cell_m: scenario.cell_m,
             events,
             phases: vec![None; robots],
             sim_time_s: 0.0,
@@ -206,6 +215,18 @@ impl Watch {
             if h.generation == 0 && h.schedule_final != 0 {
                 self.planned.get_or_insert_with(Instant::now);
             }
+            self.seen.collisions = h.collisions as usize;
+            self.seen.min_clearance_m = (h.min_clearance_m >= 0.0).then_some(h.min_clearance_m);
+            self.seen.on_goal = robots
+                .iter()
+                .zip(&self.goals)
+                .enumerate()
+                .filter(|(_, (r, goal))| {
+                    let c = crate::control::cell_centre_m(**goal, self.cell_m);
+                    (r.x_m - c.x).hypot(r.y_m - c.y) <= 0.25 * self.cell_m
+                })
+                .map(|(i, _)| i + 1)
+                .collect();
         })?;
         Ok(())
     }
@@ -222,6 +243,8 @@ pub fn up(
     limits::check_shm_space(n, scenario.grid.len())?;
     let run = options.run.clone().unwrap_or_else(fresh_run_name);
     let ns = RunNamespace::for_run(&run, options.run_dir.as_deref())?;
+    // A name in use is refused, before anything of it is touched.
+    ns.claim()?;
     // Whatever happens below, the run's files go when this guard does (children first).
     let _cleanup = NamespaceGuard(ns.clone());
     let config = ns.enter()?;
@@ -297,7 +320,7 @@ pub fn up(
                 source,
             }
         })?;
-    let mut watch = Watch::new(n, events);
+    let mut watch = Watch::new(scenario, events);
     let available_before = mem_available_kb();
     let mut available_least = available_before;
     let mut ending = Ending::Completed;
@@ -408,6 +431,11 @@ pub fn up(
         // all, so each leaves by itself and removes its own files.
         children.interrupt_all();
     }
+    if ending == Ending::TimedOut {
+        // Asked to stop, the simulator writes what it saw (collisions, clearance, phases)
+        // before it leaves; a hung process is killed after the grace below.
+        children.interrupt_all();
+    }
     if let (Some(before), Some(least)) = (available_before, available_least) {
         timings.memory_drop_mb = before.saturating_sub(least) as f64 / 1e3;
     }
@@ -425,7 +453,7 @@ pub fn up(
     let grace = match ending {
         Ending::Completed | Ending::SimulatorFailed => Duration::from_secs(5),
         Ending::Interrupted => Duration::from_secs(2),
-        Ending::TimedOut => Duration::from_millis(200),
+        Ending::TimedOut => Duration::from_secs(2),
     };
     children.wait_all(grace);
     // (A timed-out run's killing is worth a warning: its processes did not finish in time.)
@@ -445,6 +473,7 @@ pub fn up(
         scenario,
         sim_result.as_ref(),
         &watch.phases,
+        &watch.seen,
         started.elapsed().as_secs_f64(),
     );
     summary.set_restarts(&restarts);

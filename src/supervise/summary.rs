@@ -32,6 +32,16 @@ pub struct Summary {
     pub completed: bool,
 }
 
+/// What the supervisor saw in the newest world sample: what a summary says when the
+/// simulator left no result (a run cut short, or a simulator that died).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Seen {
+    pub collisions: usize,
+    pub min_clearance_m: Option<f64>,
+    /// Robots (1-based) whose bodies stood on their goal cells.
+    pub on_goal: Vec<usize>,
+}
+
 /// One robot's story in the summary.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RobotDetail {
@@ -64,25 +74,20 @@ impl Summary {
         }
     }
 
-    /// From the simulator's result when there is one, else from what the supervisor saw.
+    /// From the simulator's result when there is one, else from what the supervisor saw in
+    /// the world samples (`phases`, `seen`).
     pub fn new(
         scenario: &Scenario,
         sim: Option<&SimResult>,
         phases: &[Option<Phase>],
+        seen: &Seen,
         wall_s: f64,
     ) -> Self {
-        let reached_seen = phases
-            .iter()
-            .filter(|p| **p == Some(Phase::Arrived))
-            .count();
         match sim {
             Some(sim) => Self {
                 robots: scenario.robots.len(),
-                reached: sim
-                    .phases
-                    .iter()
-                    .filter(|p| *p == Phase::Arrived.name())
-                    .count(),
+                // What the simulator saw: bodies on their goals, whatever the robots said.
+                reached: sim.on_goal.len(),
                 collisions: sim.collisions,
                 min_clearance_m: sim.min_clearance_m.map(|c| (c * 1e4).round() / 1e4),
                 restarts: 0,
@@ -96,7 +101,13 @@ impl Summary {
                     .iter()
                     .map(|r| RobotDetail {
                         id: r.id,
-                        outcome: outcome_name(&r.phase),
+                        outcome: if sim.on_goal.contains(&r.id) {
+                            "reached".to_string()
+                        } else if r.phase == Phase::Arrived.name() {
+                            "not on its goal".to_string()
+                        } else {
+                            outcome_name(&r.phase)
+                        },
                         restarts: 0,
                         times_lost: r.times_lost,
                         rejoins: r.rejoins,
@@ -106,9 +117,9 @@ impl Summary {
             },
             None => Self {
                 robots: scenario.robots.len(),
-                reached: reached_seen,
-                collisions: 0,
-                min_clearance_m: None,
+                reached: seen.on_goal.len(),
+                collisions: seen.collisions,
+                min_clearance_m: seen.min_clearance_m.map(|c| (c * 1e4).round() / 1e4),
                 restarts: 0,
                 replans: 0,
                 unreachable: phases
@@ -125,7 +136,11 @@ impl Summary {
                     .enumerate()
                     .map(|(r, p)| RobotDetail {
                         id: r + 1,
-                        outcome: outcome_name(p.map_or("unknown", Phase::name)),
+                        outcome: if seen.on_goal.contains(&(r + 1)) {
+                            "reached".to_string()
+                        } else {
+                            outcome_name(p.map_or("unknown", Phase::name))
+                        },
                         restarts: 0,
                         times_lost: 0,
                         rejoins: 0,
