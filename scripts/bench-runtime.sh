@@ -70,5 +70,13 @@ for n in "${@:-32 128 256}"; do
         tail -5 "$work/err" >&2
         continue
     fi
-    echo "{\"robots\": $n, \"map\": \"$(basename "$map")\", \"exit\": $code, \"in_process_plan_ms\": ${plan_ms:-null}, \"timings\": $(tr -d '\n ' < "$work/t.json"), \"summary\": $(tr -d '\n ' < "$work/s.json")}"
+    python3 - "$n" "$(basename "$map")" "$code" "${plan_ms:-null}" "$work/t.json" "$work/s.json" <<'PY'
+import json, sys
+n, map_name, code, plan_ms, timings, summary = sys.argv[1:]
+s = json.load(open(summary))
+s.pop("details", None)
+print(json.dumps({"robots": int(n), "map": map_name, "exit": int(code),
+                  "in_process_plan_ms": None if plan_ms == "null" else float(plan_ms),
+                  "timings": json.load(open(timings)), "summary": s}))
+PY
 done
