@@ -265,7 +265,12 @@ impl Execution {
                 }
             }
             if together {
-                may_enter &= faces(self.follower.target_now(now_s));
+                // It goes when it was ready in the last tick, which is what the others see of
+                // it in this world sample: every member then decides on the same readiness
+                // of all, and all set off in the same tick. Going as soon as it faced its
+                // move, the last member to turn set off a tick before the others, which came
+                // within 0.036 m of each other at best and collided in a 1000-robot run.
+                may_enter &= self.ready;
             }
         }
         let target = self.follower.target(now_s, may_enter);
@@ -317,7 +322,8 @@ mod tests {
     fn a_robot_goes_together_with_a_cycle_only_once_it_faces_its_move() {
         // Robot 0 moves 1 -> 2 as robot 1 leaves 2 in the same step, and the chain of robots
         // ahead comes back to it (`followed_goes`): it may go, but not while it still faces
-        // away from its move, or it would drive up to robots that set off facing theirs.
+        // away from its move, or it would drive up to robots that set off facing theirs; and
+        // not in the tick it comes to face it, which the others learn of only in the next.
         let grid = crate::map::test_grid(&["...."]);
         let s = crate::map::Scenario::default_scenario();
         let mine = vec![1, 2];
@@ -339,6 +345,13 @@ mod tests {
         );
         let east = Pose::new(1.5, 0.5, 0.02);
         let command = exec.control(0.05, east, &ahead_ready, &|_, _| true);
+        assert!(
+            command.waiting,
+            "it set off before the others knew it was ready"
+        );
+        assert_eq!(exec.current_step(), 0);
+        assert!(exec.is_ready(), "facing its move, it is ready");
+        let command = exec.control(0.1, east, &ahead_ready, &|_, _| true);
         assert!(!command.waiting);
         assert_eq!(exec.current_step(), 1);
         assert!(exec.is_ready());

@@ -593,10 +593,11 @@ fn four_robots_rotating_round_a_block_in_one_step_go_together() {
     assert!(t < 20.0, "the ring took {t} s: it waited on itself");
     // Round a block, neighbours close in however they move: at equal speeds two 0.3 m bodies
     // a cell apart pass within 1/sqrt(2) - 0.6 = 0.107 m of each other halfway, and 0.036 m if
-    // one leads by one control tick's worth of its carrot. A robot that went while the one
-    // ahead still turned to face its move came within 0.3 mm.
+    // one leads by one control tick's worth of its carrot (which the member that turned last
+    // did, before the members set off on the readiness they all see). A robot that went while
+    // the one ahead still turned to face its move came within 0.3 mm.
     assert!(
-        clearance_m > 0.02,
+        clearance_m > 0.09,
         "the ring's bodies came within {clearance_m} m"
     );
 }
