@@ -56,6 +56,34 @@ pub enum SimEventKind {
     WatchdogRelease { robot: usize },
 }
 
+/// One line for the log, robots numbered from 1 as everywhere else.
+impl std::fmt::Display for SimEventKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SimEventKind::BodiesCollided {
+                first,
+                second,
+                point_m,
+            } => write!(
+                f,
+                "{first} and {second} touched at ({:.2}, {:.2}) m",
+                point_m.x, point_m.y
+            ),
+            SimEventKind::HitWall { body, point_m, .. } => write!(
+                f,
+                "{body} touched a wall at ({:.2}, {:.2}) m",
+                point_m.x, point_m.y
+            ),
+            SimEventKind::WatchdogStop { robot } => {
+                write!(f, "robot {}: no wheel command, stopped", robot + 1)
+            }
+            SimEventKind::WatchdogRelease { robot } => {
+                write!(f, "robot {}: wheel commands again", robot + 1)
+            }
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimEvent {
     pub time_s: f64,

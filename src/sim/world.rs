@@ -347,22 +347,39 @@ impl World {
         let mut now: HashSet<ContactKey> = HashSet::new();
         let mut onsets = Vec::new();
         let reach_m = 2.0 * self.radius_m;
-        for (i, &(a, pa)) in bodies.iter().enumerate() {
-            for &(b, pb) in &bodies[i + 1..] {
+        // Sweep and prune along x: only pairs closer in x than both the contact distance and
+        // the closest approach so far (which only shrinks) can touch or lower it, so after
+        // the first tick each body meets only its few neighbours, where every pair was
+        // 500,000 distances a tick at 1000 robots (a fifth of the simulator's time).
+        let mut order: Vec<usize> = (0..bodies.len()).collect();
+        order.sort_unstable_by(|&i, &j| bodies[i].1.x_m().total_cmp(&bodies[j].1.x_m()));
+        let mut closest_m = self.min_clearance_m + reach_m;
+        for (k, &i) in order.iter().enumerate() {
+            let (a, pa) = bodies[i];
+            for &j in &order[k + 1..] {
+                let (b, pb) = bodies[j];
+                if pb.x_m() - pa.x_m() >= closest_m.max(reach_m) {
+                    break;
+                }
                 let centres_m = pa.distance_m(pb.position_m());
-                self.min_clearance_m = self.min_clearance_m.min(centres_m - reach_m);
+                closest_m = closest_m.min(centres_m);
                 if centres_m < reach_m {
-                    let key = ContactKey::Bodies(a, b);
+                    // Named in body order, as a contact is the same pair every tick.
+                    let (first, second) = if i < j { (a, b) } else { (b, a) };
+                    let key = ContactKey::Bodies(first, second);
                     now.insert(key);
                     if !self.contacts.contains(&key) {
                         onsets.push(SimEventKind::BodiesCollided {
-                            first: a,
-                            second: b,
+                            first,
+                            second,
                             point_m: nalgebra::center(&pa.position_m(), &pb.position_m()),
                         });
                     }
                 }
             }
+        }
+        self.min_clearance_m = closest_m - reach_m;
+        for &(a, pa) in &bodies {
             if let Some((contact, point_m)) =
                 wall_contact(&self.grid, pa.position_m(), self.radius_m, self.cell_m)
             {
