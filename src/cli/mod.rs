@@ -157,10 +157,14 @@ fn argument_error_line(program: &str, rendered: &str) -> String {
     format!("{program}: {text} (see {program} --help)")
 }
 
-/// Logs to standard error, quiet by default (warnings only); `RUST_LOG` raises it, as a list
-/// of `level` and `target=level` (`warn,fleet::runtime::sim=info`). Every fleet binary calls
-/// this first, so all processes of a run log alike. (A target filter, not `EnvFilter`: its
-/// regular expressions weigh half a megabyte of code in every robot process.)
+/// Logs to standard error, quiet by default (warnings only, and of iceoryx2 only errors);
+/// `RUST_LOG` sets it instead, as a list of `level` and `target=level`
+/// (`warn,fleet::runtime::sim=info`; iceoryx2's lines have the target
+/// `iceoryx2_bb_loggers`). Every fleet binary calls this first, so all processes of a run
+/// log alike. iceoryx2 warns of what fleet expects and handles (a peer's node gone, ports of
+/// a process that died, a run's services removed as it ends): at the end of an interrupted
+/// 128-robot run those warnings were 51 MB. (A target filter, not `EnvFilter`: its regular
+/// expressions weigh half a megabyte of code in every robot process.)
 pub fn init_logging() {
     use tracing_subscriber::layer::SubscriberExt;
     use tracing_subscriber::util::SubscriberInitExt;
@@ -168,7 +172,9 @@ pub fn init_logging() {
         .ok()
         .and_then(|spec| spec.parse::<tracing_subscriber::filter::Targets>().ok())
         .unwrap_or_else(|| {
-            tracing_subscriber::filter::Targets::new().with_default(tracing::Level::WARN)
+            tracing_subscriber::filter::Targets::new()
+                .with_default(tracing::Level::WARN)
+                .with_target("iceoryx2_bb_loggers", tracing::Level::ERROR)
         });
     let stderr_is_terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
     tracing_subscriber::registry()

@@ -2,7 +2,7 @@
 //! a few for every robot) and room in /dev/shm. A run that would hit a limit half-way is
 //! refused with the limit and the fix, instead of dying in a restart loop.
 
-use crate::runtime::RuntimeError;
+use super::RuntimeError;
 
 /// Open files the simulator of a run of `robots` robots holds: measured 465 at 32 robots and
 /// 881 at 64 (13 a robot: its report and path connections and its doorbell), with room.

@@ -4,6 +4,7 @@
 //! state machines, and sends what they decided. The binaries in bin/ only parse arguments
 //! and call [`robot::run`] or [`sim::run`].
 
+pub mod limits;
 mod liveness;
 mod pace;
 mod rejections;
@@ -42,6 +43,15 @@ pub enum RuntimeError {
     PathNotSent { robot: usize },
     #[error("{0}")]
     Limit(String),
+    /// A process of the run could not be started (not bad input: the binary is there but
+    /// the machine refused, say out of processes or memory).
+    #[error("cannot start {name} ({}): {source}", program.display())]
+    Spawn {
+        name: String,
+        program: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
     #[error("the run did not end within {seconds:.0} s of sim time")]
     SimTimeLimit { seconds: f64 },
     #[error("{}: cannot write the {what}", path.display())]

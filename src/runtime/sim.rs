@@ -239,6 +239,9 @@ pub fn run(options: &SimOptions) -> Result<SimResult, RuntimeError> {
         crate::check_output_file(path).map_err(RuntimeError::Usage)?;
     }
     let scenario = load_scenario(options.config.as_deref())?;
+    // Started by hand, it needs the open files that `fleet up` would have raised the
+    // limit for (about 13 a robot).
+    super::limits::raise_file_limit(scenario.robots.len())?;
     let (ns, config) = enter_run(&options.run, options.run_dir.as_deref())?;
     let secret = ns.secret()?;
     let shape = RunShape::new(scenario.robots.len(), &scenario.grid);
@@ -883,7 +886,7 @@ impl<'b> Simulator<'b> {
         let events = self.world.step(self.tick_s);
         for e in &events {
             if e.is_collision() {
-                tracing::warn!(event = ?e.kind, t = now_s, "collision");
+                tracing::warn!(t = now_s, "collision: {}", e.kind);
             }
         }
         self.recorder.record_sim_events(&events);

@@ -36,11 +36,10 @@ pub struct Children {
 
 impl Children {
     pub fn spawn(&mut self, name: &str, command: &mut Command) -> Result<(), RuntimeError> {
-        let child = command.spawn().map_err(|e| {
-            RuntimeError::Usage(format!(
-                "cannot start {name} ({:?}): {e}",
-                command.get_program()
-            ))
+        let child = command.spawn().map_err(|source| RuntimeError::Spawn {
+            name: name.to_string(),
+            program: PathBuf::from(command.get_program()),
+            source,
         })?;
         self.running.push((name.to_string(), child));
         Ok(())

@@ -10,6 +10,7 @@
 //! | `started` | a robot process was spawned (again, after a death) | `pid`, `restart` |
 //! | `died` | a robot process exited before the run was over | `status` |
 //! | `joined` | the simulator names a driver for the robot's body | `pid` |
+//! | `published` | the robot sent its path of the generation (the plan may not be final yet) | `generation` |
 //! | `planned` | the robot reports the final plan of a generation | `generation`, `phase` |
 //! | `moving` | the robot follows its path | |
 //! | `lost` | the simulator declared the robot lost; its body is frozen | `generation` |
@@ -140,6 +141,11 @@ impl EventLog {
             );
         }
         match phase {
+            Phase::Planned => self.write(
+                "published",
+                Some(r),
+                json!({ "generation": now.generation }),
+            ),
             Phase::Executing => self.write("moving", Some(r), json!({})),
             Phase::Arrived => self.write("arrived", Some(r), json!({})),
             _ => {}
@@ -163,6 +169,8 @@ mod tests {
         robots[0].owner = 11;
         robots[0].phase = Phase::WaitingForReservations as u32;
         log.world(&h, &robots);
+        log.world(&h, &robots);
+        robots[0].phase = Phase::Planned as u32;
         log.world(&h, &robots);
         robots[0].phase = Phase::Executing as u32;
         h.flags = crate::protocol::WorldFlags::CLOCK_RUNNING.bits();
@@ -191,6 +199,7 @@ mod tests {
             kinds,
             [
                 "joined",
+                "published",
                 "clock",
                 "planned",
                 "moving",

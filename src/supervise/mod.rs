@@ -8,7 +8,7 @@
 
 mod children;
 mod events;
-mod limits;
+
 mod summary;
 mod terminal;
 
@@ -239,8 +239,8 @@ pub fn up(
 ) -> Result<(Summary, Ending, Timings), RuntimeError> {
     let started = Instant::now();
     let n = scenario.robots.len();
-    limits::raise_file_limit(n)?;
-    limits::check_shm_space(n, scenario.grid.len())?;
+    crate::runtime::limits::raise_file_limit(n)?;
+    crate::runtime::limits::check_shm_space(n, scenario.grid.len())?;
     let run = options.run.clone().unwrap_or_else(fresh_run_name);
     let ns = RunNamespace::for_run(&run, options.run_dir.as_deref())?;
     // A name in use is refused, before anything of it is touched.
@@ -252,60 +252,17 @@ pub fn up(
     let bus = Bus::<Ipc>::join(&config, "supervisor", shape, Role::Watcher)?;
     let world_in = bus.world_inlet()?;
 
-    let sim_bin = sibling_binary("fleet-sim")?;
-    let robot_bin = sibling_binary("fleet-robot")?;
-    let result_file = ns.dir.join("sim-result.json");
+    let launcher = Launcher::new(&run, options, ns.dir.join("sim-result.json"))?;
     // Before any child starts: on a terminal, the children's standard error is the relay
     // that keeps their lines off the progress line.
-    let mut progress = Progress::new(options.progress);
+    let progress = Progress::new(options.progress);
     let mut children = Children::default();
-    let config_args: Vec<String> = match &options.config {
-        Some(path) => vec!["--config".to_string(), absolute(path).display().to_string()],
-        None => Vec::new(),
-    };
-    let run_dir_args: Vec<String> = match &options.run_dir {
-        Some(dir) => vec!["--run-dir".to_string(), absolute(dir).display().to_string()],
-        None => Vec::new(),
-    };
-    let rejoin_wait = match options.restart {
-        RestartPolicy::OnFailure => DEFAULT_REJOIN_WAIT,
-        RestartPolicy::Never => Duration::ZERO,
-    };
-    let mut sim = Command::new(&sim_bin);
-    sim.arg("--run")
-        .arg(&run)
-        .args(&run_dir_args)
-        .args(&config_args)
-        .arg("--speed")
-        .arg(options.speed.to_string())
-        .arg("--result")
-        .arg(&result_file)
-        .arg("--failure-timeout")
-        .arg(options.failure_timeout.as_secs_f64().to_string())
-        .arg("--rejoin-wait")
-        .arg(rejoin_wait.as_secs_f64().to_string())
-        .args(&options.planning_args);
-    if let Some(trace) = &options.trace {
-        sim.arg("--trace").arg(absolute(trace));
-    }
-    own_session(&mut sim);
-    children.spawn("fleet-sim", &mut sim)?;
+    children.spawn("fleet-sim", &mut launcher.simulator())?;
     let spawned = Instant::now();
-    let robot_command = |id: usize| {
-        let mut cmd = Command::new(&robot_bin);
-        cmd.arg("--run")
-            .arg(&run)
-            .args(&run_dir_args)
-            .args(&config_args)
-            .arg("--id")
-            .arg(id.to_string());
-        cmd
-    };
     for robot in &scenario.robots {
-        children.spawn(&robot_name(robot.id), &mut robot_command(robot.id))?;
+        children.spawn(&robot_name(robot.id), &mut launcher.robot(robot.id))?;
     }
-    let mut restarts = vec![0u32; n];
-    let mut started_events: Vec<(usize, u32)> = children
+    let announced: Vec<(usize, u32)> = children
         .pids("fleet-robot ")
         .into_iter()
         .filter_map(|(name, pid)| Some((robot_id(&name)?, pid)))
@@ -320,167 +277,339 @@ pub fn up(
                 source,
             }
         })?;
-    let mut watch = Watch::new(scenario, events);
-    let available_before = mem_available_kb();
-    let mut available_least = available_before;
-    let mut ending = Ending::Completed;
-    let mut timings = Timings {
-        robots: n,
-        ..Timings::default()
+    let mut supervision = Supervision {
+        options,
+        launcher,
+        children,
+        watch: Watch::new(scenario, events),
+        progress,
+        restarts: vec![0; n],
+        announced,
+        started,
+        spawned,
+        memory: MemoryWatch::new(options.gate),
+        timings: Timings {
+            robots: n,
+            ..Timings::default()
+        },
+        robots_measured: false,
+        told_shm_full: false,
+        ending: Ending::Completed,
     };
-    let mut memory_taken = false;
     let end = run_until_error(
         &[world_in.listener()],
         None,
         Duration::from_millis(100),
-        |_| -> Result<Flow, RuntimeError> {
-            for (id, pid) in started_events.drain(..) {
-                let restart = restarts[id - 1];
-                watch.events.write(
-                    "started",
-                    Some(id - 1),
-                    serde_json::json!({ "pid": pid, "restart": restart }),
-                );
-            }
-            watch.take(&world_in)?;
-            if options.gate {
-                available_least = available_least.min(mem_available_kb());
-            }
-            let all_done = watch
-                .phases
-                .iter()
-                .all(|p| p.is_some_and(|p| p.is_final() || p == Phase::Lost));
-            if all_done && timings.all_done_ms == 0.0 {
-                timings.all_done_ms = spawned.elapsed().as_secs_f64() * 1e3;
-            }
-            let all_planned = watch
-                .phases
-                .iter()
-                .all(|p| p.is_some_and(|p| p.has_final_plan() || p == Phase::Lost));
-            if all_planned && !memory_taken {
-                memory_taken = true;
-                let memory = children.robot_memory();
-                let mean = |kib: fn(&ProcessMemory) -> u64| {
-                    memory.iter().map(kib).sum::<u64>() as f64 / memory.len().max(1) as f64
-                };
-                timings.rss_kib_max = memory.iter().map(|m| m.rss_kib).max().unwrap_or(0);
-                timings.rss_kib_mean = mean(|m| m.rss_kib);
-                timings.pss_kib_mean = mean(|m| m.pss_kib);
-                timings.private_kib_mean = mean(|m| m.private_kib);
-                timings.fds_mean = mean(|m| m.fds);
-                timings.fds_max = memory.iter().map(|m| m.fds).max().unwrap_or(0);
-                timings.sim_fds = children
-                    .pids("fleet-sim")
-                    .first()
-                    .map_or(0, |(_, pid)| ProcessMemory::of(*pid).map_or(0, |m| m.fds));
-                timings.shm_files = ns.shm_files().len();
-            }
-            progress.show(&watch.phases, watch.sim_time_s);
-            let mut died = false;
-            for (name, status) in children.newly_exited() {
-                let Some(id) = robot_id(&name) else {
-                    continue;
-                };
-                if status.success() || watch.run_over {
-                    continue;
-                }
-                died = true;
-                watch.events.write(
-                    "died",
-                    Some(id - 1),
-                    serde_json::json!({ "status": status.to_string() }),
-                );
-                let r = id - 1;
-                let allowed = options.restart == RestartPolicy::OnFailure
-                    && restarts[r] < options.max_restarts;
-                if allowed {
-                    restarts[r] += 1;
-                    tracing::warn!(robot = id, status = %status, restart = restarts[r], "a robot process died; starting it again");
-                    children.spawn(&name, &mut robot_command(id))?;
-                    if let Some((_, pid)) = children.pids(&name).last() {
-                        started_events.push((id, *pid));
-                    }
-                } else {
-                    tracing::warn!(robot = id, status = %status, "a robot process died; not restarting it");
-                }
-            }
-            if died {
-                // Nobody scans for dead nodes when a node starts (see `Bus::join`): what a
-                // dead robot left behind goes now.
-                let census = bus.node_census();
-                tracing::debug!(removed = census.dead.len(), "removed dead nodes' resources");
-            }
-            if children.exited("fleet-sim").is_some() {
-                if !watch.run_over && !result_file.exists() {
-                    ending = Ending::SimulatorFailed;
-                }
-                return Ok(Flow::Stop);
-            }
-            if started.elapsed() > options.timeout {
-                ending = Ending::TimedOut;
-                return Ok(Flow::Stop);
-            }
-            Ok(Flow::Continue)
-        },
-    );
-    let end = end?;
-    if end == LoopEnd::Signal {
-        ending = Ending::Interrupted;
-        // Ctrl-C reached the terminal's session, but the simulator is in its own, and a
-        // SIGINT or SIGTERM sent to the supervisor alone reaches no child: pass it on to
-        // all, so each leaves by itself and removes its own files.
-        children.interrupt_all();
+        |_| supervision.pass(&world_in, &bus, &ns),
+    )?;
+    Ok(supervision.finish(end, scenario))
+}
+
+/// How the supervisor starts its children: the binaries beside it and the arguments every
+/// process of the run takes.
+struct Launcher {
+    sim_bin: PathBuf,
+    robot_bin: PathBuf,
+    /// `--run RUN [--run-dir DIR] [--config FILE]`.
+    common: Vec<String>,
+    sim_args: Vec<String>,
+    result_file: PathBuf,
+}
+
+impl Launcher {
+    fn new(run: &str, options: &UpOptions, result_file: PathBuf) -> Result<Self, RuntimeError> {
+        let mut common = vec!["--run".to_string(), run.to_string()];
+        if let Some(dir) = &options.run_dir {
+            common.push("--run-dir".to_string());
+            common.push(absolute(dir).display().to_string());
+        }
+        if let Some(path) = &options.config {
+            common.push("--config".to_string());
+            common.push(absolute(path).display().to_string());
+        }
+        let rejoin_wait = match options.restart {
+            RestartPolicy::OnFailure => DEFAULT_REJOIN_WAIT,
+            RestartPolicy::Never => Duration::ZERO,
+        };
+        let mut sim_args = vec![
+            "--speed".to_string(),
+            options.speed.to_string(),
+            "--result".to_string(),
+            result_file.display().to_string(),
+            "--failure-timeout".to_string(),
+            options.failure_timeout.as_secs_f64().to_string(),
+            "--rejoin-wait".to_string(),
+            rejoin_wait.as_secs_f64().to_string(),
+        ];
+        sim_args.extend(options.planning_args.iter().cloned());
+        if let Some(trace) = &options.trace {
+            sim_args.push("--trace".to_string());
+            sim_args.push(absolute(trace).display().to_string());
+        }
+        Ok(Self {
+            sim_bin: sibling_binary("fleet-sim")?,
+            robot_bin: sibling_binary("fleet-robot")?,
+            common,
+            sim_args,
+            result_file,
+        })
     }
-    if ending == Ending::TimedOut {
-        // Asked to stop, the simulator writes what it saw (collisions, clearance, phases)
-        // before it leaves; a hung process is killed after the grace below.
-        children.interrupt_all();
+
+    /// `fleet-sim`, in a session of its own (see `own_session`).
+    fn simulator(&self) -> Command {
+        let mut sim = Command::new(&self.sim_bin);
+        sim.args(&self.common).args(&self.sim_args);
+        own_session(&mut sim);
+        sim
     }
-    if let (Some(before), Some(least)) = (available_before, available_least) {
-        timings.memory_drop_mb = before.saturating_sub(least) as f64 / 1e3;
+
+    fn robot(&self, id: usize) -> Command {
+        let mut robot = Command::new(&self.robot_bin);
+        robot.args(&self.common).arg("--id").arg(id.to_string());
+        robot
     }
-    if let Some(connected) = watch.all_connected {
-        timings.all_connected_ms = connected.saturating_duration_since(spawned).as_secs_f64() * 1e3;
-        if let Some(planned) = watch.planned {
-            timings.connected_to_last_path_ms =
-                planned.saturating_duration_since(connected).as_secs_f64() * 1e3;
+}
+
+/// The machine's available memory over a benchmark run (`None`: not measured).
+struct MemoryWatch {
+    before: Option<u64>,
+    least: Option<u64>,
+}
+
+impl MemoryWatch {
+    fn new(measure: bool) -> Self {
+        let before = if measure { mem_available_kb() } else { None };
+        Self {
+            before,
+            least: before,
         }
     }
-    // The robots leave by themselves once the simulator says the run is over, or once it
-    // has gone silent; give them a moment, then stop whoever is left.
-    // Interrupted, they were told to stop and do so within a pass; a timed-out run may have
-    // hung processes, which are killed at once.
-    let grace = match ending {
-        Ending::Completed | Ending::SimulatorFailed => Duration::from_secs(5),
-        Ending::Interrupted => Duration::from_secs(2),
-        Ending::TimedOut => Duration::from_secs(2),
-    };
-    children.wait_all(grace);
-    // (A timed-out run's killing is worth a warning: its processes did not finish in time.)
-    children.kill_all(ending == Ending::Interrupted);
-    progress.finish();
-    let cut_short = matches!(ending, Ending::Interrupted | Ending::TimedOut);
-    // A run cut short ends its processes itself: their exit says nothing.
-    let failed_children = if cut_short {
-        Vec::new()
-    } else {
-        children.failures()
-    };
-    let sim_result: Option<SimResult> = std::fs::read_to_string(&result_file)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok());
-    let mut summary = Summary::new(
-        scenario,
-        sim_result.as_ref(),
-        &watch.phases,
-        &watch.seen,
-        started.elapsed().as_secs_f64(),
-    );
-    summary.set_restarts(&restarts);
-    for (name, code) in failed_children {
-        tracing::warn!(process = %name, code = ?code, "a process failed");
+
+    fn sample(&mut self) {
+        if self.before.is_some() {
+            self.least = self.least.min(mem_available_kb());
+        }
     }
-    Ok((summary, ending, timings))
+
+    fn drop_mb(&self) -> f64 {
+        match (self.before, self.least) {
+            (Some(before), Some(least)) => before.saturating_sub(least) as f64 / 1e3,
+            _ => 0.0,
+        }
+    }
+}
+
+/// The supervisor's state over a run: its children, what it has seen on the bus, and what
+/// it has measured.
+struct Supervision<'a> {
+    options: &'a UpOptions,
+    launcher: Launcher,
+    children: Children,
+    watch: Watch,
+    progress: Progress,
+    restarts: Vec<u32>,
+    /// Robot processes spawned whose `started` event is not written yet: (robot id, pid).
+    announced: Vec<(usize, u32)>,
+    started: Instant,
+    /// The first robot's spawn.
+    spawned: Instant,
+    memory: MemoryWatch,
+    timings: Timings,
+    robots_measured: bool,
+    /// The supervisor said that /dev/shm is full (a robot died of SIGBUS).
+    told_shm_full: bool,
+    ending: Ending,
+}
+
+impl Supervision<'_> {
+    /// One pass of the supervisor's loop: what the bus and the children say, and whether
+    /// the run goes on.
+    fn pass(
+        &mut self,
+        world_in: &Inlet<Ipc, [RobotState], WorldHeader>,
+        bus: &Bus<Ipc>,
+        ns: &RunNamespace,
+    ) -> Result<Flow, RuntimeError> {
+        for (id, pid) in self.announced.drain(..) {
+            let restart = self.restarts[id - 1];
+            self.watch.events.write(
+                "started",
+                Some(id - 1),
+                serde_json::json!({ "pid": pid, "restart": restart }),
+            );
+        }
+        self.watch.take(world_in)?;
+        self.memory.sample();
+        let phases = &self.watch.phases;
+        if self.timings.all_done_ms == 0.0
+            && phases
+                .iter()
+                .all(|p| p.is_some_and(|p| p.is_final() || p == Phase::Lost))
+        {
+            self.timings.all_done_ms = self.spawned.elapsed().as_secs_f64() * 1e3;
+        }
+        if !self.robots_measured
+            && phases
+                .iter()
+                .all(|p| p.is_some_and(|p| p.has_final_plan() || p == Phase::Lost))
+        {
+            self.robots_measured = true;
+            self.measure_processes(ns);
+        }
+        self.progress
+            .show(&self.watch.phases, self.watch.sim_time_s);
+        if self.restart_the_dead()? {
+            // Nobody scans for dead nodes when a node starts (see `Bus::join`): what a
+            // dead robot left behind goes now.
+            let census = bus.node_census();
+            tracing::debug!(removed = census.dead.len(), "removed dead nodes' resources");
+        }
+        if self.children.exited("fleet-sim").is_some() {
+            if !self.watch.run_over && !self.launcher.result_file.exists() {
+                self.ending = Ending::SimulatorFailed;
+            }
+            return Ok(Flow::Stop);
+        }
+        if self.started.elapsed() > self.options.timeout {
+            self.ending = Ending::TimedOut;
+            return Ok(Flow::Stop);
+        }
+        Ok(Flow::Continue)
+    }
+
+    /// The robot processes' memory and fds, the simulator's fds and the run's files, once
+    /// every robot holds its plan.
+    fn measure_processes(&mut self, ns: &RunNamespace) {
+        let memory = self.children.robot_memory();
+        let mean = |kib: fn(&ProcessMemory) -> u64| {
+            memory.iter().map(kib).sum::<u64>() as f64 / memory.len().max(1) as f64
+        };
+        let t = &mut self.timings;
+        t.rss_kib_max = memory.iter().map(|m| m.rss_kib).max().unwrap_or(0);
+        t.rss_kib_mean = mean(|m| m.rss_kib);
+        t.pss_kib_mean = mean(|m| m.pss_kib);
+        t.private_kib_mean = mean(|m| m.private_kib);
+        t.fds_mean = mean(|m| m.fds);
+        t.fds_max = memory.iter().map(|m| m.fds).max().unwrap_or(0);
+        t.sim_fds = self
+            .children
+            .pids("fleet-sim")
+            .first()
+            .map_or(0, |(_, pid)| ProcessMemory::of(*pid).map_or(0, |m| m.fds));
+        t.shm_files = ns.shm_files().len();
+    }
+
+    /// Robot processes that died since the last pass, started again where the policy
+    /// allows. Whether any died.
+    fn restart_the_dead(&mut self) -> Result<bool, RuntimeError> {
+        let mut died = false;
+        for (name, status) in self.children.newly_exited() {
+            let Some(id) = robot_id(&name) else {
+                continue;
+            };
+            if status.success() || self.watch.run_over {
+                continue;
+            }
+            died = true;
+            self.watch.events.write(
+                "died",
+                Some(id - 1),
+                serde_json::json!({ "status": status.to_string() }),
+            );
+            self.explain_bus_error(id, status);
+            let r = id - 1;
+            let allowed = self.options.restart == RestartPolicy::OnFailure
+                && self.restarts[r] < self.options.max_restarts;
+            if !allowed {
+                tracing::warn!(robot = id, status = %status, "a robot process died; not restarting it");
+                continue;
+            }
+            self.restarts[r] += 1;
+            tracing::warn!(robot = id, status = %status, restart = self.restarts[r], "a robot process died; starting it again");
+            self.children.spawn(&name, &mut self.launcher.robot(id))?;
+            if let Some((_, pid)) = self.children.pids(&name).last() {
+                self.announced.push((id, *pid));
+            }
+        }
+        Ok(died)
+    }
+
+    /// A robot process that dies of SIGBUS touched shared memory the kernel could not back:
+    /// /dev/shm is full (or its size limit reached). Said once a run, with how full it is.
+    fn explain_bus_error(&mut self, id: usize, status: std::process::ExitStatus) {
+        use std::os::unix::process::ExitStatusExt;
+        if self.told_shm_full || status.signal() != Some(rustix::process::Signal::BUS.as_raw()) {
+            return;
+        }
+        self.told_shm_full = true;
+        let free_mb = rustix::fs::statvfs("/dev/shm")
+            .map(|s| (s.f_bavail * s.f_frsize) >> 20)
+            .map_or("?".to_string(), |mb| mb.to_string());
+        tracing::error!(
+            robot = id,
+            "a robot process died of SIGBUS: its shared memory could not be backed, so \
+             /dev/shm is full ({free_mb} MB free now); free it or make it larger \
+             (mount -o remount,size=... /dev/shm)"
+        );
+    }
+
+    /// Ends the run: the children told to stop where they were not done, given their grace,
+    /// and the rest killed; then the summary.
+    fn finish(mut self, end: LoopEnd, scenario: &Scenario) -> (Summary, Ending, Timings) {
+        if end == LoopEnd::Signal {
+            self.ending = Ending::Interrupted;
+        }
+        // Interrupted: Ctrl-C reached the terminal's session, but the simulator is in its
+        // own, and a SIGINT or SIGTERM sent to the supervisor alone reaches no child: it is
+        // passed on to all, so each leaves by itself and removes its own files. Timed out:
+        // asked to stop, the simulator writes what it saw (collisions, clearance, phases)
+        // before it leaves; a hung process is killed after the grace below.
+        if matches!(self.ending, Ending::Interrupted | Ending::TimedOut) {
+            self.children.interrupt_all();
+        }
+        let t = &mut self.timings;
+        t.memory_drop_mb = self.memory.drop_mb();
+        if let Some(connected) = self.watch.all_connected {
+            t.all_connected_ms = connected
+                .saturating_duration_since(self.spawned)
+                .as_secs_f64()
+                * 1e3;
+            if let Some(planned) = self.watch.planned {
+                t.connected_to_last_path_ms =
+                    planned.saturating_duration_since(connected).as_secs_f64() * 1e3;
+            }
+        }
+        // The robots leave by themselves once the simulator says the run is over, or once
+        // it has gone silent; give them a moment, then stop whoever is left. Interrupted,
+        // they were told to stop and do so within a pass; a timed-out run may have hung
+        // processes, which are killed after a short grace.
+        let grace = match self.ending {
+            Ending::Completed | Ending::SimulatorFailed => Duration::from_secs(5),
+            Ending::Interrupted | Ending::TimedOut => Duration::from_secs(2),
+        };
+        self.children.wait_all(grace);
+        // (A timed-out run's killing is worth a warning: its processes did not finish in time.)
+        self.children.kill_all(self.ending == Ending::Interrupted);
+        self.progress.finish();
+        // A run cut short ends its processes itself: their exit says nothing.
+        if !matches!(self.ending, Ending::Interrupted | Ending::TimedOut) {
+            for (name, code) in self.children.failures() {
+                tracing::warn!(process = %name, code = ?code, "a process failed");
+            }
+        }
+        let sim_result: Option<SimResult> = std::fs::read_to_string(&self.launcher.result_file)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+        let mut summary = Summary::new(
+            scenario,
+            sim_result.as_ref(),
+            &self.watch.phases,
+            &self.watch.seen,
+            self.started.elapsed().as_secs_f64(),
+        );
+        summary.set_restarts(&self.restarts);
+        (summary, self.ending, self.timings)
+    }
 }
 
 /// The supervisor's name of robot `id`'s process.
