@@ -24,9 +24,10 @@ for i in $(seq 1 "$runs"); do
     name="detect-$$-$i"
     log="$work/log-$i"
     RUST_LOG="warn,fleet::runtime::sim=info,fleet::robot=info" \
-        "$bin/fleet" up "$config" --speed "$speed" --run "$name" "$@" >/dev/null 2>"$log" &
+        "$bin/fleet" up "$config" --speed "$speed" --run "$name" --events "$work/events-$i" \
+        "$@" >/dev/null 2>"$log" &
     up=$!
-    until grep -q 'moving [1-9]' "$log" 2>/dev/null; do sleep 0.02; done
+    until grep -q '"event":"moving"' "$work/events-$i" 2>/dev/null; do sleep 0.02; done
     sleep 0.5
     victim=$((1 + (i * 7) % robots))
     pid=$(pgrep -f -- "fleet-robot --run $name .*--id $victim( |$)" | head -n1)

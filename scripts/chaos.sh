@@ -38,13 +38,15 @@ for i in $(seq 1 "$runs"); do
     name="chaos-$$-$i"
     current="$name"
     summary="$work/summary-$i.json"
+    events="$work/events-$i"
     "$bin/fleet" up "$config" --speed "$speed" --run "$name" --summary "$summary" \
-        >/dev/null 2>"$work/log-$i" &
+        --events "$events" >/dev/null 2>"$work/log-$i" &
     up=$!
     faults=0
-    # Wait until the robots move, then inject 1 to 3 faults a random while apart.
-    for _ in $(seq 1 200); do
-        grep -q 'moving [1-9]' "$work/log-$i" 2>/dev/null && break
+    # Wait (up to a minute: a large fleet connects and plans first) until the robots move,
+    # then inject 1 to 3 faults a random while apart.
+    for _ in $(seq 1 1200); do
+        grep -q '"event":"moving"' "$events" 2>/dev/null && break
         kill -0 "$up" 2>/dev/null || break
         sleep 0.05
     done

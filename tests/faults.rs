@@ -80,19 +80,17 @@ fn a_robot_killed_while_the_robots_below_it_wait_for_its_path_is_planned_around(
         &[("FLEET_FAULT_DELAY_PLANNING", "5:600")],
     );
     let pid = run.robot_pid(5);
-    run.wait_for_line("of robot 5 holding off", |l| {
-        l.contains("planning held off")
+    // Admitted: the simulator drives its body for it (else it is "never announced", not
+    // "died").
+    run.wait_for_robot_event("joined", 5);
+    // The others below it are waiting now: robots 1-4 have sent their paths, and robot 5,
+    // whose turn it is, holds off.
+    run.wait_for_event("of robots 1-4 sending their paths", |_| {
+        (1..=4).all(|r| run.robots_with("published").contains(&r))
     });
-    // Heard: the simulator has its status (else it is "never announced", not "died").
-    run.wait_for_line("of the simulator hearing robot 5", |l| {
-        l.contains("robot phase robot=5 ")
-    });
-    // The others below it are waiting now: robots 1-4 have planned, the clock holds.
-    run.wait_for_line("with robots 1-4 planned", |l| {
-        l.contains("fleet up: planned 4/32")
-    });
+    assert!(!run.robots_with("published").contains(&5));
     assert!(
-        !run.log().contains("robot lost"),
+        run.robots_with("lost").is_empty(),
         "nobody is lost before the kill"
     );
     signal(pid, libc::SIGKILL);
@@ -148,10 +146,7 @@ fn the_same_robot_killed_twice_comes_back_twice() {
     run.wait_until_moving();
     let first = run.robot_pid(9);
     signal(first, libc::SIGKILL);
-    run.wait_for_line("of robot 9 rejoining", |l| {
-        let back = l.contains("robot rejoined") || l.contains("everyone replans with it");
-        back && l.contains("robot=9")
-    });
+    run.wait_for_robot_event("rejoined", 9);
     let second = run.robot_pid(9);
     assert_ne!(first, second);
     signal(second, libc::SIGKILL);
@@ -210,9 +205,7 @@ fn a_short_pause_costs_time_and_a_long_one_is_handled_like_a_death() {
     long.wait_until_moving();
     let pid = long.robot_pid(4);
     signal(pid, libc::SIGSTOP);
-    long.wait_for_line("declaring robot 4 lost", |l| {
-        l.contains("robot lost (silent") && l.contains("robot=4")
-    });
+    long.wait_for_robot_event("lost", 4);
     signal(pid, libc::SIGCONT);
     let code = long.wait().code().unwrap_or(-1);
     let summary = long.summary();
@@ -281,8 +274,8 @@ fn a_rogue_publisher_is_rejected_by_every_receiver() {
     let config = repo("configs/maze1.toml");
     run.up("configs/maze1.toml", "4", &[], &[]);
     // Every robot is known to the simulator by then (and drives its own body).
-    run.wait_for_line("with every robot planned", |l| {
-        l.contains("fleet up: planned 3/3")
+    run.wait_for_event("of every robot planned", |_| {
+        run.robots_with("planned").len() == 3
     });
     let rogue = Command::new(FLEET_ROGUE)
         .args(["--run", &run.name, "--config"])

@@ -371,7 +371,9 @@ fn mcap_outputs_are_checked_before_the_work() {
     let scratch = Scratch::new("bad");
     let nowhere = scratch.path("no/such/folder/run.mcap");
     let config = repo("configs/maze1.toml");
-    let started = Instant::now();
+    let run_folder = fleet::bus::RunNamespace::in_base(&scratch.dir, &scratch.run)
+        .expect("a run namespace")
+        .dir;
     let out = fleet(
         &[
             "up",
@@ -387,8 +389,8 @@ fn mcap_outputs_are_checked_before_the_work() {
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
     assert!(stderr.contains("there is no folder"), "{stderr}");
-    // Refused before any robot ran (maze1 drives for 13 s of sim time at speed 1).
-    assert!(started.elapsed() < Duration::from_secs(10));
+    // Refused before the run began: it has no folder.
+    assert!(!run_folder.exists(), "{}", run_folder.display());
 
     let out = fleet(&["up", s(&config), "--mcap", "-"], &scratch);
     assert_eq!(out.status.code(), Some(2));

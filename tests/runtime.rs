@@ -3,9 +3,11 @@
 //! iceoryx2 prefix and root path), so the tests run in parallel; a guard kills what a test
 //! started and removes the run's shared memory, also when the test fails.
 
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 mod common;
+
 use common::{repo, signal, Run, FLEET};
 
 const FLEET_ROBOT: &str = env!("CARGO_BIN_EXE_fleet-robot");
@@ -193,12 +195,73 @@ fn random_32_robots_arrive_with_fleet_plans_paths() {
     same_paths(&published_paths(&run, 32), &planned);
 }
 
-#[test]
-fn warehouse_64_robots_arrive_without_collision() {
-    let (code, s, run) = run_config("warehouse64", "configs/warehouse-64.toml", &[]);
+/// `config` with only its first `robots` robots, written into `run`'s folder.
+fn first_robots_of(run: &Run, config: &str, robots: usize) -> PathBuf {
+    let text = std::fs::read_to_string(repo(config)).unwrap();
+    let mut blocks = text.split("[[robots]]");
+    let mut out = blocks.next().unwrap().to_string();
+    for block in blocks.take(robots) {
+        out.push_str("[[robots]]");
+        out.push_str(block);
+    }
+    let path = run.file(&format!("first-{robots}.toml"));
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
+/// Runs `config` with `--timings` as `run`; returns the summary and the timings.
+fn timed_run(mut run: Run, config: &Path) -> (serde_json::Value, serde_json::Value, Run) {
+    let summary = run.file("summary.json");
+    let timings = run.file("timings.json");
+    run.start(
+        &[
+            config.to_str().unwrap(),
+            "--speed",
+            "25",
+            "--summary",
+            summary.to_str().unwrap(),
+            "--timings",
+            timings.to_str().unwrap(),
+        ],
+        &[],
+    );
+    let code = run.wait().code().unwrap_or(-1);
+    assert!(
+        timings.exists(),
+        "no timings; exit {code}; stderr:\n{}",
+        run.log()
+    );
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&timings).unwrap()).unwrap();
+    let s = run.summary();
     assert_eq!(s["collisions"], 0, "{}", contacts(&run));
     assert_eq!(code, 0, "{s}");
-    assert_eq!(s["reached"], 64);
+    assert_eq!(run.shm_files(), 0, "fleet up left shared memory behind");
+    (s, t, run)
+}
+
+/// DESIGN.md (bus): a robot process's ports and connections do not grow with the fleet.
+/// The files it holds open are counted once every robot holds its plan, at 16 robots and
+/// at 64 on the same map; under the first runtime's every-robot-to-every-robot bus they
+/// were 8.6 per robot more (336 at 32 robots, 1,104 at 128).
+#[test]
+fn warehouse_64_robots_arrive_and_a_robot_holds_as_many_fds_as_at_16() {
+    let run16 = Run::new("warehouse16");
+    let sixteen = first_robots_of(&run16, "configs/warehouse-64.toml", 16);
+    let (s16, t16, _run16) = timed_run(run16, &sixteen);
+    assert_eq!(s16["reached"], 16, "{s16}");
+    let (s64, t64, _run64) = timed_run(Run::new("warehouse64"), &repo("configs/warehouse-64.toml"));
+    assert_eq!(s64["reached"], 64, "{s64}");
+    let fds = |t: &serde_json::Value| t["fds_max"].as_u64().unwrap();
+    let (at16, at64) = (fds(&t16), fds(&t64));
+    assert!(at16 > 0 && t16["fds_mean"].as_f64().unwrap() > 0.0, "{t16}");
+    assert!(
+        at64 <= at16 + 4,
+        "a robot process holds {at64} fds at 64 robots and {at16} at 16: the bus is not bounded"
+    );
+    // The whole run's files grow as N, not N²: the first runtime had 2,479 at 32 robots.
+    let files = |t: &serde_json::Value| t["shm_files"].as_u64().unwrap();
+    assert!(files(&t64) <= 40 * 64, "{t64}");
 }
 
 #[test]
@@ -284,8 +347,10 @@ fn bad_input_is_one_line_and_exit_2() {
     one_line_exit_2(&out, "--failure-timeout must be a positive number");
     // An output that cannot be written is found before the run, not after it.
     let nowhere = run.file("no/such/folder/run.trace");
+    let run_folder = fleet::bus::RunNamespace::in_base(&run.base, &run.name)
+        .unwrap()
+        .dir;
     for flag in ["--trace", "--summary", "--timings"] {
-        let started = std::time::Instant::now();
         let out = Command::new(FLEET)
             .args(["up", flag, nowhere.to_str().unwrap(), "--run", &run.name])
             .env("FLEET_RUN_DIR", &run.base)
@@ -293,8 +358,8 @@ fn bad_input_is_one_line_and_exit_2() {
             .unwrap();
         one_line_exit_2(&out, "there is no folder");
         assert!(
-            started.elapsed() < std::time::Duration::from_secs(10),
-            "{flag}: a refused output runs nothing"
+            !run_folder.exists(),
+            "{flag}: a refused output runs nothing (no run folder)"
         );
     }
     assert_eq!(run.shm_files(), 0);

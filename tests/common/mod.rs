@@ -90,13 +90,16 @@ impl Run {
         self.base.join(name)
     }
 
-    /// Starts `fleet up ARGS --run NAME` in this run's directory, with `env`.
+    /// Starts `fleet up ARGS --run NAME --events <run dir>/events.jsonl` in this run's
+    /// directory, with `env`.
     pub fn start(&mut self, args: &[&str], env: &[(&str, &str)]) {
         let log = std::fs::File::create(self.file("up.log")).unwrap();
         let mut cmd = Command::new(FLEET);
         cmd.arg("up")
             .args(args)
             .args(["--run", &self.name])
+            .arg("--events")
+            .arg(self.file("events.jsonl"))
             .env("FLEET_RUN_DIR", &self.base)
             .stdout(Stdio::null())
             .stderr(log);
@@ -135,6 +138,44 @@ impl Run {
         serde_json::from_str(&text).unwrap()
     }
 
+    /// The events `fleet up --events` wrote so far (a line still being written is left out).
+    pub fn events(&self) -> Vec<serde_json::Value> {
+        let text = std::fs::read_to_string(self.file("events.jsonl")).unwrap_or_default();
+        text.lines()
+            .filter_map(|l| serde_json::from_str(l).ok())
+            .collect()
+    }
+
+    /// The robots (1-based) that have had an event of `kind` so far.
+    pub fn robots_with(&self, kind: &str) -> std::collections::BTreeSet<u64> {
+        self.events()
+            .iter()
+            .filter(|e| e["event"] == kind)
+            .filter_map(|e| e["robot"].as_u64())
+            .collect()
+    }
+
+    /// Waits until the run has had an event for which `pred` holds.
+    pub fn wait_for_event(&self, what: &str, pred: impl Fn(&serde_json::Value) -> bool) {
+        let started = Instant::now();
+        while !self.events().iter().any(&pred) {
+            assert!(
+                started.elapsed() < DEADLINE,
+                "no event {what} in time; events:\n{}\nlog:\n{}",
+                std::fs::read_to_string(self.file("events.jsonl")).unwrap_or_default(),
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Waits until robot `robot` has had an event of `kind`.
+    pub fn wait_for_robot_event(&self, kind: &str, robot: u64) {
+        self.wait_for_event(&format!("{kind} of robot {robot}"), |e| {
+            e["event"] == kind && e["robot"] == robot
+        });
+    }
+
     /// Waits until the log has a line for which `pred` holds.
     pub fn wait_for_line(&self, what: &str, pred: impl Fn(&str) -> bool) {
         let started = Instant::now();
@@ -148,16 +189,9 @@ impl Run {
         }
     }
 
-    /// Waits until the robots are moving (the supervisor's progress says so).
+    /// Waits until the clock runs and a robot follows its path.
     pub fn wait_until_moving(&self) {
-        self.wait_for_line("with robots moving", |l| {
-            l.contains("fleet up: planned")
-                && l.split("moving ")
-                    .nth(1)
-                    .and_then(|r| r.split(',').next())
-                    .and_then(|m| m.trim().parse::<usize>().ok())
-                    .is_some_and(|m| m > 0)
-        });
+        self.wait_for_event("of a robot moving", |e| e["event"] == "moving");
     }
 
     /// The live process of robot `id` (waits for it to exist).
