@@ -31,8 +31,9 @@ pub struct UpArgs {
     /// Write the run as an MCAP file here, with Foxglove's schemas (docs/MCAP.md).
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
-    /// Write what happens in the run here, one JSON object a line (started, joined, planned,
-    /// moving, lost, generation, rejoined, arrived, collision, died, clock, over).
+    /// Write what happens in the run here, one JSON object a line (started, joined,
+    /// published, planned, moving, lost, generation, rejoined, arrived, collision, died,
+    /// clock, over).
     #[arg(long, value_name = "FILE")]
     pub events: Option<PathBuf>,
     /// Name the run (its iceoryx2 namespace); default: a fresh unique name.
@@ -46,8 +47,8 @@ pub struct UpArgs {
     #[arg(long, value_name = "SECS", default_value = "600", value_parser = Seconds::POSITIVE,
           allow_negative_numbers = true)]
     pub timeout: Duration,
-    /// Benchmark the planning pipeline: start all robots, then the simulator, and write the
-    /// timings (JSON) to this file.
+    /// Measure the run and write the timings (JSON) to this file: spawn to all connected,
+    /// the planning pipeline, the robot processes' memory and fds, the run's files.
     #[arg(long, value_name = "FILE")]
     pub timings: Option<PathBuf>,
     /// What to do when a robot process dies before the run is over: start it again (it
@@ -58,7 +59,7 @@ pub struct UpArgs {
     #[arg(long, value_name = "N", default_value_t = 3)]
     pub max_restarts: u32,
     /// Declare a robot lost when it is silent this many wall seconds (a killed process is
-    /// found sooner, among iceoryx2's dead nodes).
+    /// found sooner: the simulator checks its robots' pids every 100 ms).
     #[arg(long, value_name = "SECS", default_value = "2", value_parser = Seconds::POSITIVE,
           allow_negative_numbers = true)]
     pub failure_timeout: Duration,

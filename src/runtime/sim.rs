@@ -8,7 +8,7 @@
 //! The clock holds at 0 until the plan of generation 0 is final and every robot follows it,
 //! so that planning, however long it takes, costs no sim time and robots all start together.
 //! While it holds, the world is published ten times a wall second as a sign of life, and
-//! wakes the robots only when it has news for them ([`WorldNews`]).
+//! wakes the robots only when it has news for them (`WorldNews`).
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -130,7 +130,7 @@ pub struct SimResult {
 /// Which world samples wake the robots. While the clock holds, a sample that says what the
 /// last one that woke them said goes out without waking anyone: a wake-up of every robot at
 /// once is hundreds of passes on two cores. What a robot must act on wakes it: the clock, a
-/// driver, a lost body, a generation, the final plan, a rejoin, the run's end. The progress
+/// lost body, a generation, the final plan, a rejoin, the run's end. The progress
 /// every robot reports during the planning chain is not news (it would wake every robot on
 /// every hop).
 #[derive(Debug, Default)]
@@ -151,8 +151,12 @@ impl WorldNews {
             header.collisions,
         )
             .hash(&mut h);
+        // A driver named is no news: no robot acts on another's driver while the clock holds
+        // (the simulator rings the first turn once every body has one, and a rejoin is news
+        // by its plan_seq). While a thousand robots join, every sample names new drivers, and
+        // waking every robot with each took the CPU the robots still starting needed.
         for r in robots {
-            (r.owner, r.flags & RobotFlags::LOST.bits(), r.plan_seq).hash(&mut h);
+            (r.flags & RobotFlags::LOST.bits(), r.plan_seq).hash(&mut h);
         }
         h.finish()
     }
@@ -1122,8 +1126,7 @@ mod tests {
         assert!(news.wakes(&header, &robots), "the first sample");
         assert!(!news.wakes(&header, &robots), "the same again");
         robots[1].owner = 7;
-        assert!(news.wakes(&header, &robots), "a driver named");
-        assert!(!news.wakes(&header, &robots));
+        assert!(!news.wakes(&header, &robots), "a driver named is no news");
         // Progress reported along the planning chain is not news.
         robots[2].phase = Phase::Planned as u32;
         robots[2].epoch = 1;

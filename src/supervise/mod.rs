@@ -39,7 +39,7 @@ pub struct UpOptions {
     pub trace: Option<PathBuf>,
     /// The run's name (its namespace); a fresh unique one when `None`.
     pub run: Option<String>,
-    /// Write the run's events here (JSON lines, see [`events`]).
+    /// Write the run's events here (JSON lines, see `fleet up --events`).
     pub events: Option<PathBuf>,
     /// Where the run folders are (default [`crate::bus::DEFAULT_RUN_BASE`]); passed on to
     /// every process.
