@@ -49,8 +49,12 @@ const LOCKSTEP_GRACE_MIN: Duration = Duration::from_millis(250);
 /// How often every driver's process is checked (one small read each).
 const PROCESS_CHECK_EVERY: Duration = Duration::from_millis(100);
 /// A robot that never announces itself is declared lost this long after the simulator
-/// started (or twice the failure timeout, if longer); should it start later, it rejoins.
+/// started (or twice the failure timeout, if longer), plus [`STARTUP_GRACE_PER_ROBOT`] for
+/// every robot; should it start later, it rejoins.
 const STARTUP_GRACE_MIN: Duration = Duration::from_secs(20);
+/// Spawning a thousand robot processes on two cores took 16-24 s: the last ones spawned
+/// were declared lost before they could announce themselves.
+const STARTUP_GRACE_PER_ROBOT: Duration = Duration::from_millis(20);
 /// A lost robot whose process is back gets this long to rejoin around the committed plan
 /// before it is admitted into a new generation that everyone plans with it.
 const REJOIN_PATIENCE: Duration = Duration::from_secs(4);
@@ -374,7 +378,8 @@ impl<'b> Simulator<'b> {
             liveness: Liveness {
                 silence: Silence {
                     failure_timeout: options.failure_timeout,
-                    startup_grace: (2 * options.failure_timeout).max(STARTUP_GRACE_MIN),
+                    startup_grace: (2 * options.failure_timeout).max(STARTUP_GRACE_MIN)
+                        + STARTUP_GRACE_PER_ROBOT * n as u32,
                 },
                 started: now,
             },
