@@ -26,7 +26,7 @@ cleanup() {
     wait 2>/dev/null || true
     # The run's shared memory starts with its prefix, which is in the generated config.
     prefix=$(sed -n 's/^prefix = "\(.*\)"/\1/p' "$FLEET_RUN_DIR/$run/iceoryx2.toml" 2>/dev/null || true)
-    [ -n "$prefix" ] && rm -f /dev/shm/"$prefix"*
+    [ -n "$prefix" ] && rm -rf /dev/shm/"$prefix"*
     rm -rf "${FLEET_RUN_DIR:?}/$run"
     rm -f "/tmp/$run.result.json"
 }

@@ -71,8 +71,42 @@ impl RunNamespace {
         self.dir.join("iceoryx2.toml")
     }
 
+    /// iceoryx2's root path: its node and service files, and the unix sockets of its events.
+    /// It is in memory: iceoryx2 writes and syncs its files there (22 fsyncs for each robot
+    /// process that joins; 1000 robots joining spent most of their 16-24 s in them with the
+    /// run folder on a disk). And it is short: a socket's path holds at most 107 bytes and
+    /// iceoryx2 names them with the prefix and up to 39 digits, so under the run folder
+    /// (`<base>/<name>/iox2/`) a name of 30 letters was too long already. `/dev/shm/<prefix>
+    /// iox2/` is 29 bytes whatever the base and the name, the run's user's alone, and among
+    /// the run's files, so that cleaning those up removes it too.
     fn root_path(&self) -> PathBuf {
-        self.dir.join("iox2")
+        Path::new(SHM_DIR).join(format!("{}iox2", self.prefix))
+    }
+
+    /// Makes the iceoryx2 root path, the user's alone; one that exists must be this user's,
+    /// with no access for anyone else (another user could otherwise have made it first, to
+    /// read the run's files).
+    fn prepare_root_path(&self) -> Result<(), BusError> {
+        use std::os::unix::fs::{MetadataExt, PermissionsExt};
+        let root = self.root_path();
+        let io = |source| BusError::RunDir {
+            path: root.clone(),
+            source,
+        };
+        match std::fs::DirBuilder::new().mode(0o700).create(&root) {
+            Ok(()) => return Ok(()),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+            Err(e) => return Err(io(e)),
+        }
+        let meta = std::fs::symlink_metadata(&root).map_err(&io)?;
+        let mine = meta.uid() == rustix::process::geteuid().as_raw();
+        if !(meta.is_dir() && mine && meta.permissions().mode() & 0o077 == 0) {
+            return Err(io(std::io::Error::new(
+                std::io::ErrorKind::PermissionDenied,
+                "it exists and is not this user's private folder",
+            )));
+        }
+        Ok(())
     }
 
     /// Writes the run's iceoryx2 config file (if it is not there yet) and makes it this
@@ -141,11 +175,7 @@ impl RunNamespace {
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
             Err(e) => return Err(io(e)),
         }
-        std::fs::DirBuilder::new()
-            .recursive(true)
-            .mode(0o700)
-            .create(self.root_path())
-            .map_err(&io)?;
+        self.prepare_root_path()?;
         if !self.secret_file().exists() {
             let mut bytes = [0u8; 16];
             std::fs::File::open("/dev/urandom")
@@ -283,7 +313,7 @@ impl RunNamespace {
         let files = self.shm_files();
         let removed = files
             .iter()
-            .filter(|f| std::fs::remove_file(f).is_ok())
+            .filter(|f| std::fs::remove_file(f).is_ok() || std::fs::remove_dir_all(f).is_ok())
             .count();
         let _ = std::fs::remove_dir_all(&self.dir);
         removed

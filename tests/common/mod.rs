@@ -155,10 +155,29 @@ impl Run {
             .collect()
     }
 
-    /// Waits until the run has had an event for which `pred` holds.
+    /// Whether `fleet up` has exited (it is a zombie until the test reaps it).
+    pub fn supervisor_exited(&self) -> bool {
+        let Some(child) = &self.child else {
+            return false;
+        };
+        std::fs::read_to_string(format!("/proc/{}/stat", child.id())).map_or(true, |stat| {
+            stat.rsplit(')')
+                .next()
+                .is_some_and(|rest| rest.trim_start().starts_with('Z'))
+        })
+    }
+
+    /// Waits until the run has had an event for which `pred` holds (failing at once if the
+    /// run ends without it).
     pub fn wait_for_event(&self, what: &str, pred: impl Fn(&serde_json::Value) -> bool) {
         let started = Instant::now();
         while !self.events().iter().any(&pred) {
+            assert!(
+                !self.supervisor_exited() || self.events().iter().any(&pred),
+                "fleet up ended without an event {what}; events:\n{}\nlog:\n{}",
+                std::fs::read_to_string(self.file("events.jsonl")).unwrap_or_default(),
+                self.log()
+            );
             assert!(
                 started.elapsed() < DEADLINE,
                 "no event {what} in time; events:\n{}\nlog:\n{}",
