@@ -10,35 +10,13 @@
 //! static obstacle instead. Every returned solution is therefore collision-free including its
 //! unsolved robots, which is what the checker verifies.
 
-use crate::map::{CellIndex, Grid, Task};
+use crate::map::{CellIndex, Grid};
 
 use super::rng::SplitMix64;
 use super::{
-    search, PlanSettings, ReservationTable, SearchOutcome, SearchProblem, Separation, Workspace,
+    search, Instance, PlanSettings, ReservationTable, SearchOutcome, SearchProblem, Separation,
+    Solution, Workspace,
 };
-
-/// A planning problem: the map, the robots' tasks, and what else moves or stands in the way.
-#[derive(Debug, Clone, Copy)]
-pub struct Instance<'a> {
-    pub grid: &'a Grid,
-    pub tasks: &'a [Task],
-    /// Scripted moving obstacles, one cell per step; each stays on its last cell for ever.
-    /// They come before every robot in priority.
-    pub obstacles: &'a [Vec<CellIndex>],
-    /// Cells blocked at every step besides walls, such as the bodies of dead robots.
-    pub frozen: &'a [CellIndex],
-}
-
-impl<'a> Instance<'a> {
-    pub fn new(grid: &'a Grid, tasks: &'a [Task]) -> Self {
-        Self {
-            grid,
-            tasks,
-            obstacles: &[],
-            frozen: &[],
-        }
-    }
-}
 
 /// The result of planning one priority order.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -137,40 +115,6 @@ pub fn reserve_outcome(
         Some(p) => table.reserve_path(p),
         None => table.reserve_static(instance.grid.index(instance.tasks[robot].start)),
     }
-}
-
-/// A priority order for prioritized planning that plans last the robots whose goals lie in
-/// the way of others: robots are sorted by how many robots' shortest paths (one per robot, to
-/// its own goal) cross their goal cell, fewest first, ties in `given` order. A robot that
-/// has arrived blocks its goal for every robot planned after it, so a goal that nobody needs
-/// to cross is harmless early and one in a busy corridor is best taken last; in the
-/// benchmarks this removes most first-round failures (random-32-32-10, 400 robots: 44 robots
-/// without a path in the given order, 9 in this one).
-pub fn goal_traffic_order(
-    grid: &Grid,
-    tasks: &[Task],
-    given: &[usize],
-    distances: &mut crate::map::DistanceCache,
-) -> Vec<usize> {
-    let mut traffic = vec![0u32; grid.len()];
-    for task in tasks {
-        let to_goal = distances.get(grid, grid.index(task.goal));
-        let mut cell = grid.index(task.start);
-        if to_goal.get(cell) == crate::map::UNREACHABLE {
-            continue;
-        }
-        while to_goal.get(cell) > 0 {
-            traffic[cell as usize] += 1;
-            let Some(next) = grid.neighbours(cell).min_by_key(|&n| to_goal.get(n)) else {
-                break;
-            };
-            cell = next;
-        }
-    }
-    let mut order = given.to_vec();
-    // A stable sort keeps the given order among equals.
-    order.sort_by_key(|&a| traffic[grid.index(tasks[a].goal) as usize]);
-    order
 }
 
 /// The RPP rule's forbidden cells for `robot`: the starts of the robots below it in `order`
@@ -386,55 +330,6 @@ fn touches(
     }
 }
 
-/// A prioritized plan for every robot.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Solution {
-    /// Per robot (task order): one cell per step from step 0 to its final arrival; an
-    /// unsolved robot's path is its start cell alone.
-    pub paths: Vec<Vec<CellIndex>>,
-    pub solved: Vec<bool>,
-    /// The priority order that produced it, highest first.
-    pub order: Vec<usize>,
-    /// States expanded by every search of every order tried.
-    pub expansions: u64,
-    /// Priority orders planned, the given one included.
-    pub orders_tried: u32,
-}
-
-impl Solution {
-    pub fn solved_count(&self) -> usize {
-        self.solved.iter().filter(|s| **s).count()
-    }
-
-    /// Robots (0-based, task order) without a path.
-    pub fn unsolved(&self) -> Vec<usize> {
-        (0..self.solved.len())
-            .filter(|&a| !self.solved[a])
-            .collect()
-    }
-
-    /// Sum over solved robots of the step of their final arrival.
-    pub fn soc(&self) -> u64 {
-        self.paths
-            .iter()
-            .zip(&self.solved)
-            .filter(|(_, s)| **s)
-            .map(|(p, _)| (p.len() - 1) as u64)
-            .sum()
-    }
-
-    /// The latest final arrival of a solved robot.
-    pub fn makespan(&self) -> u64 {
-        self.paths
-            .iter()
-            .zip(&self.solved)
-            .filter(|(_, s)| **s)
-            .map(|(p, _)| (p.len() - 1) as u64)
-            .max()
-            .unwrap_or(0)
-    }
-}
-
 /// Plans `initial_order`, then, while robots stay unsolved and `keep_going()` says so, up to
 /// `settings.restarts` other orders: the robots that failed in the best order so far move to
 /// the front, and the rest are shuffled. The best order (most robots solved, then lowest sum of
@@ -489,7 +384,7 @@ pub fn plan(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::Cell;
+    use crate::map::{Cell, Task};
 
     fn grid(rows: &[&str]) -> Grid {
         crate::map::test_grid(rows)
@@ -523,24 +418,6 @@ mod tests {
         );
         assert!(out.paths[0].is_none());
         assert_eq!(out.paths[1].as_ref().map(|p| p.len() - 1), Some(16));
-    }
-
-    #[test]
-    fn busy_goals_are_planned_last() {
-        let g = grid(&["....."]);
-        // Robot 1's goal (2, 0) lies on robot 2's way from (1, 0) to (4, 0).
-        let tasks = [task((0, 0), (2, 0)), task((1, 0), (4, 0))];
-        let mut distances = crate::map::DistanceCache::new();
-        assert_eq!(
-            goal_traffic_order(&g, &tasks, &[0, 1], &mut distances),
-            [1, 0]
-        );
-        // Equal traffic keeps the given order.
-        let apart = [task((0, 0), (1, 0)), task((4, 0), (3, 0))];
-        assert_eq!(
-            goal_traffic_order(&g, &apart, &[1, 0], &mut distances),
-            [1, 0]
-        );
     }
 
     #[test]

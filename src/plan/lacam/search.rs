@@ -1,0 +1,184 @@
+//! LaCAM's two-level search. The high level is a depth-first search over configurations; the
+//! low level, per configuration, is a lazily grown tree of constraints ("robot i moves to
+//! cell v", one robot more per level, robots in the configuration's PIBT order), each of
+//! which PIBT must obey when it makes that configuration's next successor. Revisiting a
+//! configuration thus makes PIBT try something else from it, which is what makes the search
+//! complete.
+
+use std::collections::VecDeque;
+use std::sync::Arc;
+
+use crate::map::{CellIndex, DistanceTable, Grid, NO_CELL};
+
+use super::super::rng::SplitMix64;
+use super::pibt::Pibt;
+use super::store::Store;
+use super::{LacamOutcome, LACAM_MAX_STORED, NONE};
+
+/// One low-level node: "robot `who` moves to `cell`" on top of its parent's constraints.
+#[derive(Debug, Clone, Copy)]
+struct Constraint {
+    parent: u32,
+    who: u32,
+    cell: CellIndex,
+    /// How many robots this constraint and its ancestors fix (0 at the root).
+    depth: u32,
+}
+
+/// The root constraint: no robot fixed. Every configuration starts its low-level tree with it.
+const ROOT_CONSTRAINT: u32 = 0;
+
+pub(super) struct Search<'a> {
+    grid: &'a Grid,
+    robots: usize,
+    goals: &'a [CellIndex],
+    distance: &'a [Arc<DistanceTable>],
+    store: Store,
+    /// Per node: the constraints not yet tried, oldest first.
+    pending: Vec<VecDeque<u32>>,
+    constraints: Vec<Constraint>,
+    pibt: Pibt<'a>,
+    /// The constraints of the successor being made, deepest first.
+    fixed: Vec<(u32, CellIndex)>,
+    rng: SplitMix64,
+    generated: u64,
+}
+
+impl<'a> Search<'a> {
+    pub(super) fn new(
+        grid: &'a Grid,
+        starts: &[CellIndex],
+        goals: &'a [CellIndex],
+        distance: &'a [Arc<DistanceTable>],
+        seed: u64,
+    ) -> Self {
+        let robots = goals.len();
+        let mut search = Self {
+            grid,
+            robots,
+            goals,
+            distance,
+            store: Store::new(robots),
+            pending: Vec::new(),
+            constraints: vec![Constraint {
+                parent: NONE,
+                who: NONE,
+                cell: NO_CELL,
+                depth: 0,
+            }],
+            pibt: Pibt::new(grid, goals, distance),
+            fixed: Vec::new(),
+            rng: SplitMix64::new(seed),
+            generated: 0,
+        };
+        search.add_node(starts, None);
+        search
+    }
+
+    fn add_node(&mut self, configuration: &[CellIndex], parent: Option<u32>) -> u32 {
+        let node = self
+            .store
+            .add(configuration, parent, self.goals, self.distance);
+        self.pending.push(VecDeque::from([ROOT_CONSTRAINT]));
+        node
+    }
+
+    pub(super) fn run(&mut self, keep_going: &mut dyn FnMut() -> bool) -> LacamOutcome {
+        let mut stack = vec![0u32];
+        let mut successor = vec![NO_CELL; self.robots];
+        let mut rounds = 0u64;
+        while let Some(&top) = stack.last() {
+            rounds += 1;
+            if rounds.is_multiple_of(256) && !keep_going() {
+                return LacamOutcome::GaveUp {
+                    generated: self.generated,
+                };
+            }
+            if self.store.configuration(top) == self.goals {
+                return LacamOutcome::Solved {
+                    configurations: self.store.backtrack(top),
+                    generated: self.generated,
+                };
+            }
+            let Some(constraint) = self.pending[top as usize].pop_front() else {
+                stack.pop();
+                continue;
+            };
+            if self.store.stored_numbers() + self.constraints.len() * 4 > LACAM_MAX_STORED {
+                return LacamOutcome::GaveUp {
+                    generated: self.generated,
+                };
+            }
+            self.grow_constraints(top, constraint);
+            if !self.successor(top, constraint) {
+                continue;
+            }
+            self.generated += 1;
+            successor.copy_from_slice(&self.pibt.next);
+            match self.store.find(&successor) {
+                Some(known) => stack.push(known),
+                None => {
+                    let node = self.add_node(&successor, Some(top));
+                    stack.push(node);
+                }
+            }
+        }
+        LacamOutcome::NoSolution {
+            generated: self.generated,
+        }
+    }
+
+    /// Adds the children of `constraint` at `node`: the next robot in the node's order fixed
+    /// to each of its five moves, in random order.
+    fn grow_constraints(&mut self, node: u32, constraint: u32) {
+        let depth = self.constraints[constraint as usize].depth as usize;
+        if depth >= self.robots {
+            return;
+        }
+        let who = self.store.order(node)[depth];
+        let from = self.store.configuration(node)[who as usize];
+        let mut moves = [NO_CELL; 5];
+        let mut count = 0;
+        for cell in self.grid.adjacency()[from as usize] {
+            if cell != NO_CELL {
+                moves[count] = cell;
+                count += 1;
+            }
+        }
+        moves[count] = from;
+        count += 1;
+        self.rng.shuffle(&mut moves[..count]);
+        for &cell in &moves[..count] {
+            let id = self.constraints.len() as u32;
+            self.constraints.push(Constraint {
+                parent: constraint,
+                who,
+                cell,
+                depth: depth as u32 + 1,
+            });
+            self.pending[node as usize].push_back(id);
+        }
+    }
+
+    /// One PIBT step from `node`'s configuration that obeys `constraint`, into `pibt.next`;
+    /// `false` when the constraints conflict or PIBT finds no move for some robot.
+    fn successor(&mut self, node: u32, constraint: u32) -> bool {
+        self.pibt.load(self.store.configuration(node));
+        self.fixed.clear();
+        let mut c = constraint;
+        while c != ROOT_CONSTRAINT {
+            let Constraint {
+                parent, who, cell, ..
+            } = self.constraints[c as usize];
+            self.fixed.push((who, cell));
+            c = parent;
+        }
+        for k in (0..self.fixed.len()).rev() {
+            let (who, cell) = self.fixed[k];
+            if !self.pibt.fix(who, cell) {
+                return false;
+            }
+        }
+        self.pibt.step(self.store.order(node), &mut self.rng)
+    }
+}
