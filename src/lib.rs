@@ -15,12 +15,12 @@
 //! - [`robot`]: the robot agent's state machine: reservations, planning, execution.
 //! - [`runtime`]: the `fleet-robot` and `fleet-sim` process loops (agent and world on the bus).
 //! - [`supervise`]: `fleet up`'s supervisor: spawning, watching, the summary.
-//! - [`solution`]: the solution file (JSON contract and Kei18's result.txt).
+//! - [`solution_file`]: the solution file (JSON contract and Kei18's result.txt).
 //! - [`trace`]: the run trace the simulator records and figures and replays read.
 //! - [`render`]: map and space-time figures (SVG, PNG) and the self-contained HTML replay.
 //! - [`cli`]: the `fleet` subcommands, each a function from parsed arguments to an exit code.
 //!
-//! Layers only import downward: `cli` → `solution` → `plan` → `map`.
+//! Layers only import downward: `cli` → `solution_file` → `plan` → `map`.
 
 pub mod bus;
 pub mod cli;
@@ -32,7 +32,7 @@ pub mod render;
 pub mod robot;
 pub mod runtime;
 pub mod sim;
-pub mod solution;
+pub mod solution_file;
 pub mod supervise;
 pub mod trace;
 

@@ -1,6 +1,7 @@
 //! The solution file: the JSON that `fleet plan` writes and `fleet validate`, `fleet render`
 //! and the tests read (the contract is in DESIGN.md), and Kei18's `result.txt` text that
-//! mapf-visualizer shows.
+//! mapf-visualizer shows. (The paths themselves are a [`crate::plan::Solution`]; this module
+//! is only their file format.)
 //!
 //! Robots are numbered from 1 in scenario order wherever a file names one (`unsolved`,
 //! `order`), as everywhere else in fleet; `paths` are in scenario order.

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use crate::map::{self, CellIndex, Grid, MapSource, Scenario, Task};
-use crate::solution::SolutionSource;
+use crate::solution_file::SolutionSource;
 
 use super::CliError;
 

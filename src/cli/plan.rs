@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use clap::{Args, ValueEnum};
 
 use crate::plan::{self, Instance, PlanSettings, Planner, Separation, Solution};
-use crate::solution::SolutionFile;
+use crate::solution_file::SolutionFile;
 
 use super::{load_instance, write_output, CliError, LoadedInstance, EXIT_OK, EXIT_UNSOLVED};
 

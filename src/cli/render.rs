@@ -10,7 +10,7 @@ use clap::Args;
 
 use crate::map::{self, Cell, Grid};
 use crate::render::{self, RenderError, Scene};
-use crate::solution::SolutionFile;
+use crate::solution_file::SolutionFile;
 use crate::trace::Trace;
 
 use super::{write_output, CliError, EXIT_OK};

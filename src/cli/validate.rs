@@ -6,7 +6,7 @@ use clap::Args;
 
 use crate::map::Cell;
 use crate::plan::{check_solution, Separation};
-use crate::solution::SolutionFile;
+use crate::solution_file::SolutionFile;
 
 use super::plan::SeparationArg;
 use super::{load_instance, CliError, LoadedInstance, EXIT_FAILURE, EXIT_OK};

@@ -5,7 +5,7 @@
 //! pose per robot and only finite numbers.
 
 use crate::map::{Cell, Grid};
-use crate::solution::SolutionFile;
+use crate::solution_file::SolutionFile;
 use crate::trace::{Trace, TracePlan, TRACE_VERSION};
 
 use super::RenderError;
