@@ -33,9 +33,12 @@ pub fn space_time_astar(problem: &SearchProblem) -> SearchOutcome {
         goal,
         distance,
         avoid,
+        arrival_limit,
     } = *problem;
+    let limit = arrival_limit.unwrap_or(u32::MAX);
     let mut expansions = 0u64;
-    if distance.get(start) == UNREACHABLE || !table.is_free(start, 0) {
+    if distance.get(start) == UNREACHABLE || !table.is_free(start, 0) || distance.get(start) > limit
+    {
         return SearchOutcome::none(expansions);
     }
     let blocked = |c: CellIndex| avoid.is_some_and(|a| a[c as usize]);
@@ -80,7 +83,7 @@ pub fn space_time_astar(problem: &SearchProblem) -> SearchOutcome {
                 continue;
             }
             let h = distance.get(next);
-            if h == UNREACHABLE {
+            if h == UNREACHABLE || next_t + h > limit {
                 continue;
             }
             let k = key(next, next_t);

@@ -155,6 +155,7 @@ pub fn plan_robot(
         goal: grid.index(task.goal),
         distance: &distance,
         avoid,
+        arrival_limit: None,
     };
     let mut outcome = search(settings.planner, &problem, workspace);
     if outcome.path.is_none() && avoid.is_some() {

@@ -176,6 +176,38 @@ impl ReservationTable {
         self.occupy_from(cell, 0);
     }
 
+    /// Takes back what [`ReservationTable::reserve_path`] reserved for `path`, so that its
+    /// robot can be planned again (the improvement step re-plans a few robots of a plan).
+    ///
+    /// Vertex-edge separation only, and the caller guarantees that `path` was reserved and
+    /// that no other reservation shares one of its (cell, step) pairs or moves, which holds
+    /// for the paths of one collision-free plan: in that separation every reservation of a
+    /// path is its own, so freeing exactly its steps restores the table that never had it.
+    /// (Seed separation's reservations overlap, and would need counting.) The table's
+    /// `settled_from` stays where it was: a later step than needed is still correct.
+    pub fn unreserve_path(&mut self, path: &[CellIndex]) {
+        debug_assert_eq!(self.separation, Separation::VertexEdge);
+        let Some((&last, _)) = path.split_last() else {
+            return;
+        };
+        let width = self.width;
+        for (t, pair) in path.windows(2).enumerate() {
+            let (from, to) = (pair[0], pair[1]);
+            let slot = &mut self.cells[from as usize];
+            unblock_at(&mut slot.intervals, t as u32);
+            if from != to {
+                let reserved = departure(direction(width, from, to), t as u32);
+                if let Some(i) = slot.departures.iter().position(|&d| d == reserved) {
+                    slot.departures.swap_remove(i);
+                }
+            }
+        }
+        unblock_from(
+            &mut self.cells[last as usize].intervals,
+            (path.len() - 1) as u32,
+        );
+    }
+
     /// The cells a robot standing on `cell` at step `t` keeps others out of: the cell, and in
     /// seed separation after step 0 its four neighbours (`None` where there is none).
     fn footprint(&self, cell: CellIndex, t: u32) -> [Option<CellIndex>; 5] {
@@ -256,6 +288,39 @@ fn block_at(list: &mut SmallVec<[Interval; 4]>, t: u32) {
         (None, None) => {
             list.remove(i);
         }
+    }
+}
+
+/// Gives step `t` back to a cell's safe intervals: the inverse of [`block_at`] when `t` was
+/// blocked by that call alone.
+fn unblock_at(list: &mut SmallVec<[Interval; 4]>, t: u32) {
+    let i = list.partition_point(|iv| iv.end < t);
+    if list.get(i).is_some_and(|iv| iv.start <= t) {
+        return; // already free
+    }
+    let joins_before = i > 0 && t > 0 && list[i - 1].end == t - 1;
+    let joins_after = list.get(i).is_some_and(|iv| iv.start == t + 1);
+    match (joins_before, joins_after) {
+        (true, true) => {
+            list[i - 1].end = list[i].end;
+            list.remove(i);
+        }
+        (true, false) => list[i - 1].end = t,
+        (false, true) => list[i].start = t,
+        (false, false) => list.insert(i, Interval { start: t, end: t }),
+    }
+}
+
+/// Gives every step from `t` on back to a cell's safe intervals: the inverse of blocking the
+/// cell from `t` on for a robot parked there, which nobody else may use after it.
+fn unblock_from(list: &mut SmallVec<[Interval; 4]>, t: u32) {
+    match list.last_mut() {
+        Some(iv) if iv.is_unbounded() => {} // already free
+        Some(iv) if t > 0 && iv.end >= t - 1 => iv.end = FOREVER,
+        _ => list.push(Interval {
+            start: t,
+            end: FOREVER,
+        }),
     }
 }
 
@@ -357,6 +422,50 @@ mod tests {
         assert!(!later.admits(&[1, 2]));
         assert!(later.admits(&[2, 1]));
         assert!(!table.admits(&[]));
+    }
+
+    #[test]
+    fn unreserving_a_path_restores_the_table_without_it() {
+        // 3 wide, 4 high; the three other robots never meet the removed one.
+        let grid = Grid::from_free(3, 4, vec![true; 12]);
+        let others = [vec![0, 1, 2, 5], vec![8, 8, 7, 6, 3], vec![10]];
+        let removed = vec![3, 4, 4, 1, 0];
+        // Different orders of reserving, and the removed path in the middle.
+        let mut with = ReservationTable::new(&grid, Separation::VertexEdge);
+        let mut without = ReservationTable::new(&grid, Separation::VertexEdge);
+        with.reserve_path(&others[0]);
+        with.reserve_path(&removed);
+        with.reserve_path(&others[1]);
+        for p in others.iter().rev() {
+            without.reserve_path(p);
+        }
+        with.reserve_path(&others[2]);
+        with.unreserve_path(&removed);
+        for cell in 0..12 {
+            assert_eq!(with.intervals(cell), without.intervals(cell), "cell {cell}");
+            for to in grid.neighbours(cell) {
+                for t in 0..8 {
+                    assert_eq!(
+                        with.is_swap_blocked(to, cell, t),
+                        without.is_swap_blocked(to, cell, t),
+                        "move {to} -> {cell} at step {t}"
+                    );
+                }
+            }
+        }
+        assert_eq!(with.intervals(4), &ALWAYS_FREE);
+        // The removed robot parked on cell 0, which robot 1 left at step 1: that step
+        // stays reserved.
+        assert_eq!(
+            with.intervals(0),
+            &[Interval {
+                start: 1,
+                end: FOREVER
+            }]
+        );
+        // A robot standing still (a path of one cell) is taken back too.
+        with.unreserve_path(&others[2]);
+        assert_eq!(with.intervals(10), &ALWAYS_FREE);
     }
 
     #[test]

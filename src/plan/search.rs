@@ -19,6 +19,10 @@ pub struct SearchProblem<'a> {
     pub distance: &'a DistanceTable,
     /// Cells this robot must never enter (the RPP rule), indexed by cell.
     pub avoid: Option<&'a [bool]>,
+    /// The latest final arrival the caller can use: a search with one finds only paths that
+    /// arrive by then, and says `None` (sooner) when there is none. The improvement step
+    /// passes what a re-planned robot may cost before the new plan would be worse.
+    pub arrival_limit: Option<u32>,
 }
 
 /// What a single-robot search found.

@@ -24,6 +24,18 @@ fn plan_both(
     start: (u32, u32),
     goal: (u32, u32),
 ) -> Option<Vec<(u32, u32)>> {
+    plan_both_by(grid, separation, higher, start, goal, None)
+}
+
+/// [`plan_both`] with a latest final arrival.
+fn plan_both_by(
+    grid: &Grid,
+    separation: Separation,
+    higher: &[Vec<(u32, u32)>],
+    start: (u32, u32),
+    goal: (u32, u32),
+    arrival_limit: Option<u32>,
+) -> Option<Vec<(u32, u32)>> {
     let mut table = ReservationTable::new(grid, separation);
     for p in higher {
         table.reserve_path(&cells(grid, p));
@@ -37,6 +49,7 @@ fn plan_both(
         goal: goal_index,
         distance: &distance,
         avoid: None,
+        arrival_limit,
     };
     let mut workspace = Workspace::new();
     let sipp = search(Planner::Sipp, &problem, &mut workspace).path;
@@ -61,6 +74,18 @@ fn free_corridor_is_the_straight_line() {
     let g = grid(&["....."]);
     let path = plan_both(&g, Separation::VertexEdge, &[], (0, 0), (4, 0));
     assert_eq!(path, Some(vec![(0, 0), (1, 0), (2, 0), (3, 0), (4, 0)]));
+}
+
+#[test]
+fn an_arrival_limit_below_the_best_arrival_finds_nothing() {
+    // The higher robot crosses the junction at step 1, so the lower robot arrives at step 3
+    // at the earliest (as in the test below).
+    let g = grid(&["@.@", "..."]);
+    let higher = vec![vec![(0, 1), (1, 1), (2, 1)]];
+    let by = |limit| plan_both_by(&g, Separation::VertexEdge, &higher, (1, 0), (0, 1), limit);
+    assert_eq!(by(Some(3)).map(|p| p.len() - 1), Some(3));
+    assert_eq!(by(Some(2)), None);
+    assert_eq!(by(Some(0)), None);
 }
 
 #[test]

@@ -178,7 +178,9 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
         goal,
         distance,
         avoid,
+        arrival_limit,
     } = *problem;
+    let limit = arrival_limit.unwrap_or(u32::MAX);
     let mut expansions = 0u64;
     let blocked = |c: CellIndex| avoid.is_some_and(|a| a[c as usize]);
     let h_start = distance.get(start);
@@ -213,6 +215,10 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
     // Ordered by f, then nearer the goal (smaller h: where f = t + h that is the deeper
     // node, and on the plateau below `goal_ready` it leads towards the goal).
     let f_of = |t: u32, h: u32| t.saturating_add(h).max(goal_ready);
+    // f bounds the final arrival from below, so a state above the limit leads nowhere useful.
+    if f_of(0, h_start) > limit {
+        return SearchOutcome::none(expansions);
+    }
     let mut open = std::mem::take(&mut scratch.open);
     open.reset(f_of(0, h_start));
     open.push(f_of(0, h_start), h_start, 0);
@@ -278,6 +284,10 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
                 if deadlines && t as i64 > scratch.deadline[next as usize] {
                     continue;
                 }
+                let f = f_of(t, h);
+                if f > limit {
+                    continue;
+                }
                 let slot = scratch.slot(next, j, list.len());
                 if *slot <= t {
                     continue;
@@ -289,7 +299,7 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
                     arrival: t,
                     parent: index,
                 });
-                open.push(f_of(t, h), h, (nodes.len() - 1) as u32);
+                open.push(f, h, (nodes.len() - 1) as u32);
             }
         }
     };
