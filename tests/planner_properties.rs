@@ -6,8 +6,9 @@
 
 use fleet::map::{Cell, DistanceCache, DistanceTable, Grid, Task, UNREACHABLE};
 use fleet::plan::{
-    check_solution, goal_traffic_order, lacam_solution, plan, plan_robot, reservations_for,
-    Instance, PlanSettings, Planner, Round, Separation, Workspace,
+    check_solution, goal_traffic_order, improve, lacam_solution, plan, plan_robot,
+    reservations_for, ImproveSettings, Instance, LacamEnd, LacamSettings, PlanSettings, Planner,
+    Round, Separation, Workspace,
 };
 use proptest::prelude::*;
 
@@ -167,16 +168,20 @@ proptest! {
     fn lacam_plans_pass_the_checker_and_exist_whenever_prioritized_planning_solves_all(
         (grid, tasks) in instance_strategy(10),
         seed in 0u64..4,
+        guide in any::<bool>(),
     ) {
         let given: Vec<usize> = (0..tasks.len()).collect();
         // A budget, so that instances without a solution (robots that must swap in a
-        // corridor) end in milliseconds: LaCAM asks every 256 steps whether to go on, and
-        // 100 asks are far more than a solvable instance of this size needs.
+        // corridor) end in milliseconds: LaCAM asks every 256 steps whether to go on (the
+        // guide paths once per robot), and 200 asks are far more than a solvable instance of
+        // this size needs.
         let mut asks = 0;
-        let lacam = lacam_solution(
-            &grid, &tasks, &given, &mut DistanceCache::new(), seed,
-            &mut || { asks += 1; asks <= 100 },
+        let settings = LacamSettings { seed, guide, ..LacamSettings::default() };
+        let (lacam, report) = lacam_solution(
+            &grid, &tasks, &given, &mut DistanceCache::new(), &settings,
+            &mut || { asks += 1; asks <= 200 },
         );
+        prop_assert_eq!(lacam.is_some(), report.end == LacamEnd::Solved);
         let prioritized = run_ordered(
             &grid, &tasks, &PlanSettings { restarts: 2, ..PlanSettings::default() }, false,
         );
@@ -198,5 +203,64 @@ proptest! {
                 prop_assert!(!*solved || reachable);
             }
         }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// The improvement step, from prioritized plans (which may leave robots on their start)
+    /// and from LaCAM's: every plan passes the checker, solves at least as many robots, costs
+    /// no more when it solves as many, and the same seed gives the same plan.
+    #[test]
+    fn improved_plans_pass_the_checker_and_are_never_worse(
+        (grid, tasks) in instance_strategy(12),
+        seed in 0u64..1000,
+        iterations in 1u64..60,
+        neighbourhood in 1usize..10,
+        from_lacam in any::<bool>(),
+    ) {
+        let instance = Instance::new(&grid, &tasks);
+        let given: Vec<usize> = (0..tasks.len()).collect();
+        let first = if from_lacam {
+            let mut asks = 0;
+            let settings = LacamSettings { seed, ..LacamSettings::default() };
+            lacam_solution(
+                &grid, &tasks, &given, &mut DistanceCache::new(), &settings,
+                &mut || { asks += 1; asks <= 200 },
+            )
+            .0
+        } else {
+            None
+        };
+        let first = first.unwrap_or_else(|| run(&grid, &tasks, &PlanSettings::default()));
+        let settings = ImproveSettings { seed, iterations: Some(iterations), neighbourhood };
+        let improved = |solution: &mut fleet::plan::Solution| {
+            improve(
+                &instance, Separation::VertexEdge, solution, &settings,
+                &mut Workspace::new(), &mut || true,
+            )
+        };
+        let mut solution = first.clone();
+        let report = improved(&mut solution);
+        let paths = cells_of(&grid, &solution.paths);
+        let violations = check_solution(
+            &grid, &tasks, &paths, &solution.solved, Separation::VertexEdge,
+        );
+        prop_assert!(violations.is_empty(), "{:?} on {:?}", violations, tasks);
+        prop_assert!(report.iterations <= iterations);
+        prop_assert_eq!(report.first_soc, first.soc());
+        prop_assert!(solution.solved_count() >= first.solved_count());
+        if solution.solved_count() == first.solved_count() {
+            prop_assert!(solution.soc() <= first.soc(), "{} > {}", solution.soc(), first.soc());
+        }
+        for (i, solved) in solution.solved.iter().enumerate() {
+            if !solved {
+                prop_assert_eq!(&paths[i], &vec![tasks[i].start]);
+            }
+        }
+        let mut again = first.clone();
+        improved(&mut again);
+        prop_assert_eq!(again, solution);
     }
 }

@@ -14,6 +14,7 @@
 //! - `search`, `sipp`, `bucket_queue`, `astar`: one robot's search around the reservations.
 //! - `prioritized`, `order`: robots one after another, repair rounds, restarts, orders.
 //! - `lacam`: all robots one step at a time (LaCAM with PIBT), for dense instances.
+//! - `improve`: the improvement step, large-neighbourhood search over a complete plan.
 //! - [`check`]: the independent solution checker.
 //! - `rng`: the seeded generator every random choice goes through.
 
@@ -21,6 +22,7 @@ mod astar;
 mod bounds;
 mod bucket_queue;
 pub mod check;
+mod improve;
 mod instance;
 mod lacam;
 mod order;
@@ -37,9 +39,13 @@ mod solution;
 pub use astar::space_time_astar;
 pub use bounds::{lower_bounds, LowerBounds};
 pub use check::{check_solution, Violation};
+pub use improve::{improve, ImproveReport, ImproveSettings, DEFAULT_NEIGHBOURHOOD};
 pub use instance::Instance;
-pub use lacam::{lacam, lacam_solution, LacamOutcome, LacamRobot, LACAM_MAX_STORED};
-pub use order::goal_traffic_order;
+pub use lacam::{
+    lacam, lacam_solution, LacamEnd, LacamReport, LacamRobot, LacamSettings, LACAM_MAX_STORED,
+    LACAM_PATIENCE,
+};
+pub use order::{goal_traffic_order, shortest_first_order};
 pub use prioritized::{
     next_round, plan, plan_in_order, plan_robot, replan_robot, reservations_for, reserve_outcome,
     rpp_avoid, OrderOutcome, Round, DEFAULT_PROMOTIONS,

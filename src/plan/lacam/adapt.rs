@@ -6,20 +6,20 @@
 use crate::map::{CellIndex, DistanceCache, Grid, Task, UNREACHABLE};
 use crate::plan::Solution;
 
-use super::{lacam, LacamOutcome, LacamRobot};
+use super::{lacam, LacamReport, LacamRobot, LacamSettings};
 
 /// LaCAM on a whole instance, as a [`Solution`]: robots whose goal cannot be reached stay on
 /// their start as obstacles (as in prioritized planning) and the others are searched around
-/// them. `None` when the search finds no solution for those or gives up; `order` is given
-/// back as the solution's order (LaCAM has none of its own).
+/// them. `None` when the search finds no solution for those or gives up (the report says
+/// which); `order` is given back as the solution's order (LaCAM has none of its own).
 pub fn lacam_solution(
     grid: &Grid,
     tasks: &[Task],
     order: &[usize],
     distances: &mut DistanceCache,
-    seed: u64,
+    settings: &LacamSettings,
     keep_going: &mut dyn FnMut() -> bool,
-) -> Option<Solution> {
+) -> (Option<Solution>, LacamReport) {
     let n = tasks.len();
     let starts: Vec<CellIndex> = tasks.iter().map(|t| grid.index(t.start)).collect();
     let goals: Vec<CellIndex> = tasks.iter().map(|t| grid.index(t.goal)).collect();
@@ -64,13 +64,9 @@ pub fn lacam_solution(
         None => (grid, distances),
         Some(g) => (g, &mut own_distances),
     };
-    let outcome = lacam(g, &robots, cache, seed, keep_going);
-    let LacamOutcome::Solved {
-        configurations,
-        generated,
-    } = outcome
-    else {
-        return None;
+    let (configurations, report) = lacam(g, &robots, cache, settings, keep_going);
+    let Some(configurations) = configurations else {
+        return (None, report);
     };
     let mut paths: Vec<Vec<CellIndex>> = starts.iter().map(|&s| vec![s]).collect();
     for (k, &a) in moving.iter().enumerate() {
@@ -81,13 +77,14 @@ pub fn lacam_solution(
             .map_or(0, |t| t + 1);
         paths[a] = configurations[..=last_away].iter().map(|c| c[k]).collect();
     }
-    Some(Solution {
+    let solution = Solution {
         paths,
         solved: stuck.iter().map(|s| !s).collect(),
         order: order.to_vec(),
-        expansions: generated,
+        expansions: report.generated,
         orders_tried: 1,
-    })
+    };
+    (Some(solution), report)
 }
 
 #[cfg(test)]
@@ -114,14 +111,19 @@ mod tests {
 
     fn solve(grid: &Grid, tasks: &[Task], seed: u64) -> Option<Solution> {
         let order: Vec<usize> = (0..tasks.len()).collect();
+        let settings = LacamSettings {
+            seed,
+            ..LacamSettings::default()
+        };
         lacam_solution(
             grid,
             tasks,
             &order,
             &mut DistanceCache::new(),
-            seed,
+            &settings,
             &mut || true,
         )
+        .0
     }
 
     fn assert_valid(grid: &Grid, tasks: &[Task], solution: &Solution) {

@@ -9,6 +9,7 @@ use std::sync::Arc;
 use crate::map::{CellIndex, DistanceTable, Grid, NO_CELL};
 
 use super::super::rng::SplitMix64;
+use super::guide::Guides;
 use super::NONE;
 
 /// PIBT's working state for one search, reused for every successor it makes.
@@ -16,6 +17,7 @@ pub(super) struct Pibt<'a> {
     grid: &'a Grid,
     goals: &'a [CellIndex],
     distance: &'a [Arc<DistanceTable>],
+    guides: Option<&'a Guides>,
     /// Per robot: where it stands, and where it goes (`NO_CELL`: not decided yet).
     now: Vec<CellIndex>,
     pub(super) next: Vec<CellIndex>,
@@ -29,12 +31,14 @@ impl<'a> Pibt<'a> {
         grid: &'a Grid,
         goals: &'a [CellIndex],
         distance: &'a [Arc<DistanceTable>],
+        guides: Option<&'a Guides>,
     ) -> Self {
         let n = goals.len();
         Self {
             grid,
             goals,
             distance,
+            guides,
             now: vec![NO_CELL; n],
             next: vec![NO_CELL; n],
             occupied_now: vec![NONE; grid.len()],
@@ -87,8 +91,9 @@ impl<'a> Pibt<'a> {
         true
     }
 
-    /// PIBT for one robot: the free move closest to its goal (random among equals), pushing a
-    /// robot that stands there to move first; `false` when every move is taken.
+    /// PIBT for one robot: the next cell of its guide path when it stands on it, else the
+    /// free move closest to its goal (random among equals), pushing a robot that stands there
+    /// to move first; `false` when every move is taken.
     ///
     /// With the swap rule: when this robot and a robot in its way must pass each other in a
     /// corridor, where pushing alone would shuttle them back and forth, it instead backs off
@@ -100,10 +105,16 @@ impl<'a> Pibt<'a> {
         let mut moves = [(0f32, NO_CELL); 5];
         let mut count = 0;
         let around = self.grid.adjacency()[from as usize];
+        let guided = self.guides.and_then(|g| g.next(r, from));
         for cell in around.into_iter().chain([from]) {
             if cell != NO_CELL {
                 let jitter = (rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32;
-                moves[count] = (self.distance[r].get(cell) as f32 + jitter, cell);
+                let key = if guided == Some(cell) {
+                    -1.0
+                } else {
+                    self.distance[r].get(cell) as f32 + jitter
+                };
+                moves[count] = (key, cell);
                 count += 1;
             }
         }

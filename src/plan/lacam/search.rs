@@ -11,9 +11,25 @@ use std::sync::Arc;
 use crate::map::{CellIndex, DistanceTable, Grid, NO_CELL};
 
 use super::super::rng::SplitMix64;
+use super::guide::Guides;
 use super::pibt::Pibt;
 use super::store::Store;
-use super::{LacamOutcome, LACAM_MAX_STORED, NONE};
+use super::NONE;
+
+/// How one attempt ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(super) enum AttemptEnd {
+    /// The configurations from the starts to the goals.
+    Solved(Vec<Vec<CellIndex>>),
+    /// Every reachable configuration was tried: there is no solution.
+    Exhausted,
+    /// No new lowest sum of distances for longer than the attempt's patience.
+    Stalled,
+    /// The memory budget ran out.
+    OutOfMemory,
+    /// `keep_going` said stop.
+    Stopped,
+}
 
 /// One low-level node: "robot `who` moves to `cell`" on top of its parent's constraints.
 #[derive(Debug, Clone, Copy)]
@@ -42,6 +58,10 @@ pub(super) struct Search<'a> {
     fixed: Vec<(u32, CellIndex)>,
     rng: SplitMix64,
     generated: u64,
+    /// The lowest sum of distances to the goals of any configuration so far, and how many
+    /// configurations had been generated when it was found.
+    closest: u64,
+    closest_at: u64,
 }
 
 impl<'a> Search<'a> {
@@ -50,6 +70,7 @@ impl<'a> Search<'a> {
         starts: &[CellIndex],
         goals: &'a [CellIndex],
         distance: &'a [Arc<DistanceTable>],
+        guides: Option<&'a Guides>,
         seed: u64,
     ) -> Self {
         let robots = goals.len();
@@ -66,16 +87,31 @@ impl<'a> Search<'a> {
                 cell: NO_CELL,
                 depth: 0,
             }],
-            pibt: Pibt::new(grid, goals, distance),
+            pibt: Pibt::new(grid, goals, distance, guides),
             fixed: Vec::new(),
             rng: SplitMix64::new(seed),
             generated: 0,
+            closest: u64::MAX,
+            closest_at: 0,
         };
         search.add_node(starts, None);
         search
     }
 
+    pub(super) fn generated(&self) -> u64 {
+        self.generated
+    }
+
     fn add_node(&mut self, configuration: &[CellIndex], parent: Option<u32>) -> u32 {
+        let to_go: u64 = configuration
+            .iter()
+            .zip(self.distance)
+            .map(|(&cell, d)| d.get(cell) as u64)
+            .sum();
+        if to_go < self.closest {
+            self.closest = to_go;
+            self.closest_at = self.generated;
+        }
         let node = self
             .store
             .add(configuration, parent, self.goals, self.distance);
@@ -83,31 +119,34 @@ impl<'a> Search<'a> {
         node
     }
 
-    pub(super) fn run(&mut self, keep_going: &mut dyn FnMut() -> bool) -> LacamOutcome {
+    /// Searches until the goals, exhaustion, `patience` configurations without coming
+    /// closer to the goals, `max_stored` numbers held, or `keep_going()` says stop.
+    pub(super) fn run(
+        &mut self,
+        keep_going: &mut dyn FnMut() -> bool,
+        patience: u64,
+        max_stored: usize,
+    ) -> AttemptEnd {
         let mut stack = vec![0u32];
         let mut successor = vec![NO_CELL; self.robots];
         let mut rounds = 0u64;
         while let Some(&top) = stack.last() {
             rounds += 1;
             if rounds.is_multiple_of(256) && !keep_going() {
-                return LacamOutcome::GaveUp {
-                    generated: self.generated,
-                };
+                return AttemptEnd::Stopped;
             }
             if self.store.configuration(top) == self.goals {
-                return LacamOutcome::Solved {
-                    configurations: self.store.backtrack(top),
-                    generated: self.generated,
-                };
+                return AttemptEnd::Solved(self.store.backtrack(top));
+            }
+            if self.generated - self.closest_at > patience {
+                return AttemptEnd::Stalled;
             }
             let Some(constraint) = self.pending[top as usize].pop_front() else {
                 stack.pop();
                 continue;
             };
-            if self.store.stored_numbers() + self.constraints.len() * 4 > LACAM_MAX_STORED {
-                return LacamOutcome::GaveUp {
-                    generated: self.generated,
-                };
+            if self.store.stored_numbers() + self.constraints.len() * 4 > max_stored {
+                return AttemptEnd::OutOfMemory;
             }
             self.grow_constraints(top, constraint);
             if !self.successor(top, constraint) {
@@ -123,9 +162,7 @@ impl<'a> Search<'a> {
                 }
             }
         }
-        LacamOutcome::NoSolution {
-            generated: self.generated,
-        }
+        AttemptEnd::Exhausted
     }
 
     /// Adds the children of `constraint` at `node`: the next robot in the node's order fixed

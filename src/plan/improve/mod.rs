@@ -1,0 +1,90 @@
+//! The improvement step: large-neighbourhood search over a complete plan (MAPF-LNS, Li et al.,
+//! IJCAI 2021). Each iteration takes a few robots out of the plan (a neighbourhood, see
+//! `neighbourhood`), plans them again one after another in a random order with SIPP around
+//! everyone else, and keeps the new paths when the plan is no worse: when it solves more
+//! robots, or as many at no higher sum of costs. So the plan only ever gets better, and every
+//! plan on the way is collision-free (every new path is planned around all the others).
+//!
+//! Robots without a path in the first plan (prioritized planning leaves some on dense
+//! instances) take part too: one in a neighbourhood is planned first, so that if it finds no
+//! path again it stays on its start as before, with everyone else planned around it.
+//!
+//! Anytime and deterministic: the same plan, settings and seed give the same sequence of
+//! plans; `keep_going` (a time limit) only decides where in it the caller stops.
+//! Vertex-edge separation only (the reservation table can take back a path only there).
+
+mod neighbourhood;
+mod occupancy;
+mod replan;
+
+use super::{Instance, Separation, Solution, Workspace};
+
+pub use replan::DEFAULT_NEIGHBOURHOOD;
+
+/// How the improvement step runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ImproveSettings {
+    /// Seed of every random choice (neighbourhoods and orders).
+    pub seed: u64,
+    /// Stop after this many iterations; `None`: only `keep_going` stops it.
+    pub iterations: Option<u64>,
+    /// How many robots an iteration plans again.
+    pub neighbourhood: usize,
+}
+
+impl Default for ImproveSettings {
+    fn default() -> Self {
+        Self {
+            seed: 0,
+            iterations: None,
+            neighbourhood: DEFAULT_NEIGHBOURHOOD,
+        }
+    }
+}
+
+/// What an improvement run did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ImproveReport {
+    pub iterations: u64,
+    /// Iterations whose new paths were kept.
+    pub accepted: u64,
+    /// The first plan's sum of costs and solved robots.
+    pub first_soc: u64,
+    pub first_solved: usize,
+    /// States SIPP expanded in all iterations.
+    pub expansions: u64,
+}
+
+/// Improves `solution`, a collision-free plan of `instance` in vertex-edge separation (robots
+/// without a path stand on their start), until `settings.iterations` or `keep_going()` says
+/// stop. Afterwards the plan is still collision-free, solves at least as many robots, and, if
+/// it solves as many, costs no more. A seed-separation instance is left as it is.
+pub fn improve(
+    instance: &Instance,
+    separation: Separation,
+    solution: &mut Solution,
+    settings: &ImproveSettings,
+    workspace: &mut Workspace,
+    keep_going: &mut dyn FnMut() -> bool,
+) -> ImproveReport {
+    let mut report = ImproveReport {
+        first_soc: solution.soc(),
+        first_solved: solution.solved_count(),
+        ..ImproveReport::default()
+    };
+    if separation != Separation::VertexEdge || solution.paths.is_empty() {
+        return report;
+    }
+    let mut lns = replan::Lns::new(instance, solution, settings.seed, workspace);
+    while settings.iterations.is_none_or(|n| report.iterations < n) && keep_going() {
+        report.iterations += 1;
+        match lns.iterate(settings.neighbourhood, workspace) {
+            replan::Step::Optimal => break,
+            replan::Step::Kept => report.accepted += 1,
+            replan::Step::Rejected => {}
+        }
+    }
+    report.expansions = lns.expansions;
+    lns.write_back(solution);
+    report
+}

@@ -1,0 +1,237 @@
+//! Which robots one iteration of the improvement step re-plans together: three ways of
+//! choosing a neighbourhood (those of MAPF-LNS, Li et al. IJCAI 2021), picked adaptively by
+//! how much each has improved the plan lately.
+//!
+//! - **delay**: the robot that arrives latest compared with its distance (or a robot without
+//!   a path), and the robots in its way: random walks through space-time from points of its
+//!   path, each step to a cell from which it could still arrive earlier, collect the robots
+//!   that stand there then. A tabu list makes the next iterations start from other robots.
+//! - **intersection**: the robots that pass the cells around a random junction of the map
+//!   (a cell with three or more free neighbours), where robots wait for each other.
+//! - **random**: robots drawn at random, which mixes the plan where the others do not reach.
+
+use std::sync::Arc;
+
+use crate::map::{CellIndex, DistanceTable, Grid, UNREACHABLE};
+
+use super::super::rng::SplitMix64;
+use super::occupancy::Occupancy;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Kind {
+    Delay,
+    Intersection,
+    Random,
+}
+
+const KINDS: [Kind; 3] = [Kind::Delay, Kind::Intersection, Kind::Random];
+
+/// How fast a kind's weight follows its latest improvements. MAPF-LNS uses 0.01; here the
+/// runs are short (often a few hundred iterations), and 0.1 lets the delay neighbourhoods,
+/// which make most of the gains, take over sooner (random-32-32-10 with 100 robots, 100
+/// iterations: sum of costs 1.047 × the lower bound against 1.072).
+const REACTION: f64 = 0.1;
+
+/// What the neighbourhoods are chosen from: the plan as it stands.
+pub(super) struct PlanView<'a> {
+    pub grid: &'a Grid,
+    pub paths: &'a [Vec<CellIndex>],
+    pub solved: &'a [bool],
+    /// Per robot its distance to its goal, [`UNREACHABLE`] for a robot that can never arrive
+    /// (which no neighbourhood takes).
+    pub lower_bound: &'a [u32],
+    pub distance: &'a [Arc<DistanceTable>],
+    pub occupancy: &'a Occupancy,
+}
+
+impl PlanView<'_> {
+    fn eligible(&self, robot: usize) -> bool {
+        self.lower_bound[robot] != UNREACHABLE
+    }
+
+    /// Steps lost against the robot's distance; `u32::MAX` for a robot without a path.
+    fn delay(&self, robot: usize) -> u32 {
+        if self.solved[robot] {
+            (self.paths[robot].len() - 1) as u32 - self.lower_bound[robot]
+        } else {
+            u32::MAX
+        }
+    }
+}
+
+/// The adaptive choice of neighbourhoods and what it remembers between iterations.
+pub(super) struct Chooser {
+    weights: [f64; 3],
+    /// Robots that started a delay neighbourhood lately.
+    tabu: Vec<bool>,
+    junctions: Vec<CellIndex>,
+}
+
+impl Chooser {
+    pub(super) fn new(grid: &Grid, robots: usize) -> Self {
+        let free = (0..grid.len() as CellIndex).filter(|&c| grid.is_free_index(c));
+        let mut junctions: Vec<CellIndex> = free
+            .clone()
+            .filter(|&c| grid.neighbours(c).count() >= 3)
+            .collect();
+        if junctions.is_empty() {
+            junctions = free.collect();
+        }
+        Self {
+            weights: [1.0; 3],
+            tabu: vec![false; robots],
+            junctions,
+        }
+    }
+
+    pub(super) fn choose_kind(&self, rng: &mut SplitMix64) -> Kind {
+        let total: f64 = self.weights.iter().sum();
+        let mut x = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * total;
+        for (kind, w) in KINDS.iter().zip(self.weights) {
+            if x < w {
+                return *kind;
+            }
+            x -= w;
+        }
+        KINDS[KINDS.len() - 1]
+    }
+
+    /// Records what a neighbourhood of `kind` gained (0 when it was rejected or equal).
+    pub(super) fn reward(&mut self, kind: Kind, gain: f64) {
+        let k = KINDS.iter().position(|&c| c == kind).unwrap_or(0);
+        self.weights[k] = REACTION * gain + (1.0 - REACTION) * self.weights[k];
+    }
+
+    /// Up to `size` robots (distinct, eligible); empty when there is nothing to improve.
+    pub(super) fn build(
+        &mut self,
+        kind: Kind,
+        plan: &PlanView,
+        size: usize,
+        rng: &mut SplitMix64,
+    ) -> Vec<usize> {
+        match kind {
+            Kind::Delay => self.by_delay(plan, size, rng),
+            Kind::Intersection => self.by_junction(plan, size, rng),
+            Kind::Random => by_chance(plan, size, rng),
+        }
+    }
+
+    fn by_delay(&mut self, plan: &PlanView, size: usize, rng: &mut SplitMix64) -> Vec<usize> {
+        let most_delayed = |tabu: &[bool]| {
+            (0..plan.paths.len())
+                .filter(|&a| plan.eligible(a) && !tabu[a] && plan.delay(a) > 0)
+                .max_by_key(|&a| (plan.delay(a), std::cmp::Reverse(a)))
+        };
+        let first = match most_delayed(&self.tabu) {
+            Some(a) => a,
+            None => {
+                self.tabu.iter_mut().for_each(|t| *t = false);
+                match most_delayed(&self.tabu) {
+                    Some(a) => a,
+                    None => return Vec::new(),
+                }
+            }
+        };
+        self.tabu[first] = true;
+        let mut members = vec![first];
+        // As many walks as it takes, within reason: a robot with room around it has no one
+        // in its way.
+        for _ in 0..size * 4 {
+            if members.len() >= size {
+                break;
+            }
+            let walker = members[rng.below(members.len())];
+            random_walk(plan, walker, &mut members, size, rng);
+        }
+        members
+    }
+
+    fn by_junction(&self, plan: &PlanView, size: usize, rng: &mut SplitMix64) -> Vec<usize> {
+        let grid = plan.grid;
+        let start = self.junctions[rng.below(self.junctions.len())];
+        let mut members = Vec::new();
+        let mut seen = vec![start];
+        let mut head = 0;
+        // Breadth first from the junction; at most a few cells per robot wanted, so that the
+        // robots stay close together.
+        while head < seen.len() && head < size * 8 && members.len() < size {
+            let cell = seen[head];
+            head += 1;
+            for robot in plan.occupancy.visitors(cell) {
+                if members.len() < size && plan.eligible(robot) && !members.contains(&robot) {
+                    members.push(robot);
+                }
+            }
+            for n in grid.neighbours(cell) {
+                if !seen.contains(&n) {
+                    seen.push(n);
+                }
+            }
+        }
+        members
+    }
+}
+
+fn by_chance(plan: &PlanView, size: usize, rng: &mut SplitMix64) -> Vec<usize> {
+    let n = plan.paths.len();
+    let mut members = Vec::new();
+    for _ in 0..size * 4 {
+        if members.len() >= size {
+            break;
+        }
+        let robot = rng.below(n);
+        if plan.eligible(robot) && !members.contains(&robot) {
+            members.push(robot);
+        }
+    }
+    members
+}
+
+/// One random walk through space-time for `walker`, from a random step of its path (from its
+/// start at step 0 when it has none), each step to a neighbour or staying, only where it could
+/// still arrive earlier than it does now; the robots met on the way join `members`.
+fn random_walk(
+    plan: &PlanView,
+    walker: usize,
+    members: &mut Vec<usize>,
+    size: usize,
+    rng: &mut SplitMix64,
+) {
+    let path = &plan.paths[walker];
+    let distance = &plan.distance[walker];
+    let (mut t, mut cell, arrival) = if plan.solved[walker] {
+        let arrival = (path.len() - 1) as u32;
+        if arrival == 0 {
+            return;
+        }
+        let t = rng.below(arrival as usize) as u32;
+        (t, path[t as usize], arrival)
+    } else {
+        // Without a path: anything up to twice the distance and a margin is an improvement.
+        (0, path[0], plan.lower_bound[walker] * 2 + 8)
+    };
+    let mut next = [0 as CellIndex; 5];
+    while t + 1 < arrival {
+        let mut count = 0;
+        for n in plan.grid.neighbours(cell).chain([cell]) {
+            if (t + 1).saturating_add(distance.get(n)) < arrival {
+                next[count] = n;
+                count += 1;
+            }
+        }
+        if count == 0 {
+            return;
+        }
+        cell = next[rng.below(count)];
+        t += 1;
+        if let Some(robot) = plan.occupancy.at(cell, t) {
+            if robot != walker && plan.eligible(robot) && !members.contains(&robot) {
+                members.push(robot);
+                if members.len() >= size {
+                    return;
+                }
+            }
+        }
+    }
+}

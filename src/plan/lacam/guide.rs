@@ -1,0 +1,291 @@
+//! Guide paths for PIBT: a space-utilisation step before the search (Han & Yu, ICRA 2022;
+//! LaCAM3 runs one). Every robot gets a path without waits from its start to its goal, at
+//! most a margin longer than its distance, chosen to meet as few of the other robots' guide
+//! paths as it can (same cell at the same step, swaps, or crossing a goal after its robot
+//! has arrived), in rounds over all robots in random orders until the meetings stop
+//! falling. PIBT then tries a robot's next guide cell first whenever the robot stands on its
+//! guide path, so the robots spread over the map instead of all taking the one shortest way
+//! and pushing each other off it.
+
+use std::sync::Arc;
+
+use rustc_hash::FxHashMap;
+use smallvec::SmallVec;
+
+use crate::map::{CellIndex, DistanceTable, Grid, NO_CELL};
+
+use super::super::rng::SplitMix64;
+
+/// How much longer than its distance a guide path may be (LaCAM3's default margin).
+pub const GUIDE_MARGIN: u32 = 10;
+
+/// Rounds over all robots at most: the meetings fall less with each, and every round costs
+/// one search per robot.
+const MAX_ROUNDS: usize = 4;
+
+/// Per robot, its guide path as (cell, next cell) pairs sorted by cell.
+pub(super) struct Guides {
+    next: Vec<Vec<(CellIndex, CellIndex)>>,
+}
+
+impl Guides {
+    /// The next cell of `robot`'s guide path when it stands on `cell`, if that is on it.
+    #[inline]
+    pub(super) fn next(&self, robot: usize, cell: CellIndex) -> Option<CellIndex> {
+        let pairs = &self.next[robot];
+        pairs
+            .binary_search_by_key(&cell, |&(c, _)| c)
+            .ok()
+            .map(|i| pairs[i].1)
+    }
+}
+
+/// Who is where when on the guide paths.
+struct Meetings {
+    /// (cell, step) -> the robots whose guide path is there then.
+    by_step: FxHashMap<u64, SmallVec<[u32; 2]>>,
+    /// Per cell: the steps at which guide paths pass it.
+    passes: Vec<SmallVec<[u32; 2]>>,
+    /// Per cell: the arrival steps of the robots whose guide path ends there.
+    ends: Vec<SmallVec<[u32; 1]>>,
+}
+
+fn key(cell: CellIndex, t: u32) -> u64 {
+    ((cell as u64) << 32) | t as u64
+}
+
+impl Meetings {
+    fn new(cells: usize) -> Self {
+        Self {
+            by_step: FxHashMap::default(),
+            passes: vec![SmallVec::new(); cells],
+            ends: vec![SmallVec::new(); cells],
+        }
+    }
+
+    fn robots_at(&self, cell: CellIndex, t: u32) -> &[u32] {
+        self.by_step
+            .get(&key(cell, t))
+            .map_or(&[], |r| r.as_slice())
+    }
+
+    /// Meetings of a move `from → to` leaving at step `t`.
+    fn of_move(&self, from: CellIndex, to: CellIndex, t: u32) -> u32 {
+        let vertex = self.robots_at(to, t + 1).len() as u32;
+        let coming = self.robots_at(from, t + 1);
+        let swaps = if coming.is_empty() {
+            0
+        } else {
+            let leaving = self.robots_at(to, t);
+            coming.iter().filter(|j| leaving.contains(j)).count() as u32
+        };
+        let parked = self.ends[to as usize]
+            .iter()
+            .filter(|&&e| e < t + 1)
+            .count() as u32;
+        vertex + swaps + parked
+    }
+
+    /// Meetings of a robot that arrives on `goal` at step `t` and stays: robots that pass
+    /// later.
+    fn of_arrival(&self, goal: CellIndex, t: u32) -> u32 {
+        self.passes[goal as usize]
+            .iter()
+            .filter(|&&s| s > t)
+            .count() as u32
+    }
+
+    fn of_path(&self, path: &[CellIndex]) -> u32 {
+        let moves: u32 = path
+            .windows(2)
+            .enumerate()
+            .map(|(t, w)| self.of_move(w[0], w[1], t as u32))
+            .sum();
+        moves
+            + path
+                .last()
+                .map_or(0, |&g| self.of_arrival(g, (path.len() - 1) as u32))
+    }
+
+    fn add(&mut self, robot: usize, path: &[CellIndex]) {
+        for (t, &cell) in path.iter().enumerate() {
+            self.by_step
+                .entry(key(cell, t as u32))
+                .or_default()
+                .push(robot as u32);
+            self.passes[cell as usize].push(t as u32);
+        }
+        if let Some(&last) = path.last() {
+            self.ends[last as usize].push((path.len() - 1) as u32);
+        }
+    }
+
+    fn remove(&mut self, robot: usize, path: &[CellIndex]) {
+        for (t, &cell) in path.iter().enumerate() {
+            if let Some(list) = self.by_step.get_mut(&key(cell, t as u32)) {
+                if let Some(i) = list.iter().position(|&r| r == robot as u32) {
+                    list.swap_remove(i);
+                }
+            }
+            let passes = &mut self.passes[cell as usize];
+            if let Some(i) = passes.iter().position(|&s| s == t as u32) {
+                passes.swap_remove(i);
+            }
+        }
+        if let Some(&last) = path.last() {
+            let list = &mut self.ends[last as usize];
+            if let Some(i) = list.iter().position(|&e| e == (path.len() - 1) as u32) {
+                list.swap_remove(i);
+            }
+        }
+    }
+}
+
+/// The guide paths of every robot. `keep_going` can cut the rounds short (the guides are then
+/// those of the last complete round, or the shortest paths of the robots not reached yet).
+pub(super) fn guides(
+    grid: &Grid,
+    starts: &[CellIndex],
+    goals: &[CellIndex],
+    distance: &[Arc<DistanceTable>],
+    seed: u64,
+    keep_going: &mut dyn FnMut() -> bool,
+) -> Guides {
+    let n = starts.len();
+    let mut rng = SplitMix64::new(seed);
+    let mut meetings = Meetings::new(grid.len());
+    let mut paths: Vec<Vec<CellIndex>> = vec![Vec::new(); n];
+    let mut search = GuideSearch::new(grid.len());
+    let mut total = u64::MAX;
+    let mut order: Vec<usize> = (0..n).collect();
+    'rounds: for round in 0..MAX_ROUNDS {
+        rng.shuffle(&mut order);
+        for &robot in &order {
+            if !keep_going() {
+                break 'rounds;
+            }
+            meetings.remove(robot, &paths[robot]);
+            if let Some(path) = search.run(
+                grid,
+                starts[robot],
+                goals[robot],
+                &distance[robot],
+                &meetings,
+            ) {
+                paths[robot] = path;
+            }
+            meetings.add(robot, &paths[robot]);
+        }
+        // Each meeting is counted once per robot in it.
+        let now: u64 = (0..n).map(|a| meetings.of_path(&paths[a]) as u64).sum();
+        tracing::debug!(round, meetings = now, "guide paths");
+        if now == 0 || (round > 0 && now >= total) {
+            break;
+        }
+        total = now;
+    }
+    let next = paths
+        .iter()
+        .map(|path| {
+            let mut pairs: Vec<(CellIndex, CellIndex)> =
+                path.windows(2).map(|w| (w[0], w[1])).collect();
+            pairs.sort_unstable();
+            pairs
+        })
+        .collect();
+    Guides { next }
+}
+
+/// A* over cells (a path without waits, so a cell's step is its distance from the start
+/// along the path): fewest meetings first, then shortest, then deepest; each cell taken once.
+/// Meetings only grow along a path and f = g + h never falls (the distance is consistent), so
+/// the open list is a bucket queue on (meetings, f) that is only ever read forwards; each
+/// bucket is a stack, which takes the deepest of equals first.
+struct GuideSearch {
+    parent: Vec<CellIndex>,
+    touched: Vec<CellIndex>,
+    /// `open[m][f - f_start]`: (g, cell, parent) in push order.
+    open: Vec<Vec<Vec<(u32, CellIndex, CellIndex)>>>,
+}
+
+impl GuideSearch {
+    fn new(cells: usize) -> Self {
+        Self {
+            parent: vec![NO_CELL; cells],
+            touched: Vec::new(),
+            open: Vec::new(),
+        }
+    }
+
+    fn push(&mut self, met: u32, f_offset: u32, entry: (u32, CellIndex, CellIndex)) {
+        let m = met as usize;
+        if m >= self.open.len() {
+            self.open
+                .resize_with(m + 1, || vec![Vec::new(); GUIDE_MARGIN as usize + 1]);
+        }
+        self.open[m][f_offset as usize].push(entry);
+    }
+
+    fn run(
+        &mut self,
+        grid: &Grid,
+        start: CellIndex,
+        goal: CellIndex,
+        distance: &DistanceTable,
+        meetings: &Meetings,
+    ) -> Option<Vec<CellIndex>> {
+        let f_start = distance.get(start);
+        let bound = f_start.saturating_add(GUIDE_MARGIN);
+        self.push(0, 0, (0, start, start));
+        let (mut m, mut fo) = (0usize, 0usize);
+        let mut found = false;
+        loop {
+            let Some((g, cell, parent)) = self.open.get_mut(m).and_then(|b| b[fo].pop()) else {
+                fo += 1;
+                if fo > GUIDE_MARGIN as usize {
+                    fo = 0;
+                    m += 1;
+                    if m >= self.open.len() {
+                        break;
+                    }
+                }
+                continue;
+            };
+            if self.parent[cell as usize] != NO_CELL {
+                continue;
+            }
+            self.parent[cell as usize] = parent;
+            self.touched.push(cell);
+            if cell == goal {
+                found = true;
+                break;
+            }
+            for next in grid.neighbours(cell) {
+                let h = distance.get(next);
+                if next == start || self.parent[next as usize] != NO_CELL || g + 1 + h > bound {
+                    continue;
+                }
+                let met = m as u32 + meetings.of_move(cell, next, g);
+                self.push(met, g + 1 + h - f_start, (g + 1, next, cell));
+            }
+        }
+        for buckets in &mut self.open {
+            buckets.iter_mut().for_each(Vec::clear);
+        }
+        let path = found.then(|| {
+            let mut path = vec![goal];
+            let mut at = goal;
+            while at != start {
+                at = self.parent[at as usize];
+                path.push(at);
+            }
+            path.reverse();
+            path
+        });
+        for &c in &self.touched {
+            self.parent[c as usize] = NO_CELL;
+        }
+        self.touched.clear();
+        path
+    }
+}
