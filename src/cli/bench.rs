@@ -181,13 +181,15 @@ pub fn run(args: &BenchArgs) -> Result<u8, CliError> {
         let mut times = Vec::new();
         let mut last = None;
         for _ in 0..args.repeat {
-            let planned = plan_loaded(
-                &loaded,
-                &case.settings,
-                case.order,
-                case.method,
-                case.time_limit,
-            );
+            let request = super::plan::Request {
+                order: case.order,
+                method: case.method,
+                time_limit: case.time_limit,
+                improve: super::plan::Improve::No,
+                neighbourhood: crate::plan::DEFAULT_NEIGHBOURHOOD,
+                guide: false,
+            };
+            let planned = plan_loaded(&loaded, &case.settings, &request);
             times.push(planned.elapsed);
             last = Some(planned);
         }

@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use clap::{Args, ValueEnum};
 
 use crate::plan::{self, Instance, PlanSettings, Planner, Separation, Solution};
-use crate::solution_file::SolutionFile;
+use crate::solution_file::{ImprovementSummary, LacamSummary, SolutionFile};
 
 use super::{load_instance, write_output, CliError, LoadedInstance, EXIT_OK, EXIT_UNSOLVED};
 
@@ -39,17 +39,22 @@ pub enum OrderArg {
     /// Robots whose goals few shortest paths cross first, busy goals last (ties in the given
     /// order); see `plan::goal_traffic_order`.
     GoalTraffic,
+    /// Robots with the shortest way to go first (ties in the given order); much lower sums
+    /// of costs on open maps, more robots left unsolved on dense ones. See
+    /// `plan::shortest_first_order`.
+    ShortestFirst,
 }
 
-/// How `fleet plan` solves the whole instance.
+/// How `fleet plan` finds its first plan of the whole instance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum MethodArg {
     /// Prioritized planning: each robot in turn, around the paths of the robots above it
     /// (what the robot processes do).
     Prioritized,
     /// LaCAM: all robots one step at a time, complete, for instances prioritized planning
-    /// leaves unsolved; longer paths. Vertex-edge separation, no scripted obstacles. Should
-    /// it give up, the prioritized plan is returned.
+    /// leaves unsolved; the plan is then improved (see --improve). Vertex-edge separation, no
+    /// scripted obstacles. Should it give up, the prioritized plan is returned and the summary
+    /// and the JSON say so.
     Lacam,
 }
 
@@ -133,13 +138,110 @@ pub struct PlanArgs {
     pub out: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "json")]
     pub format: FormatArg,
-    /// The priority order to plan in (restarts start from it).
-    #[arg(long, value_enum, default_value = "given")]
-    pub order: OrderArg,
+    /// The priority order to plan in (restarts start from it). Default: given; shortest-first
+    /// when the plan is improved.
+    #[arg(long, value_enum)]
+    pub order: Option<OrderArg>,
     #[arg(long, value_enum, default_value = "prioritized")]
     pub method: MethodArg,
     #[command(flatten)]
     pub planning: PlanningArgs,
+    /// Improve the first plan by large-neighbourhood search for at most this many iterations
+    /// (0: not at all); stops earlier at --time-limit. Without --improve, a plan is improved
+    /// until --time-limit when one is given, for --method lacam by default, and otherwise
+    /// not at all. Vertex-edge separation only.
+    #[arg(long, value_name = "ITERATIONS")]
+    pub improve: Option<u64>,
+    /// How many robots one improvement iteration plans again together.
+    #[arg(long, value_name = "N", default_value_t = plan::DEFAULT_NEIGHBOURHOOD)]
+    pub neighbourhood: usize,
+    /// --method lacam: guide PIBT along space-utilisation paths computed first (as LaCAM3
+    /// does): much lower sums of costs on crowded maps, for the time the paths take.
+    #[arg(long, value_enum, default_value = "on")]
+    pub guide: Switch,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Switch {
+    On,
+    Off,
+}
+
+/// How long `--method lacam` may search when no --time-limit is given, seconds: restarts go
+/// on until then, and a search that has not found a plan by then gives up (and says so).
+pub const LACAM_DEFAULT_SECONDS: f64 = 10.0;
+
+/// Improvement iterations per robot that `--method lacam` runs when neither --improve nor
+/// --time-limit says otherwise.
+pub const LACAM_DEFAULT_IMPROVE_PER_ROBOT: u64 = 1;
+
+/// How `fleet plan` (and `fleet bench`) plans an instance beyond the planning settings, with
+/// every default resolved.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Request {
+    pub order: OrderArg,
+    pub method: MethodArg,
+    /// For the whole of planning: restarts, LaCAM and the improvement stop at it.
+    pub time_limit: Option<Duration>,
+    pub improve: Improve,
+    pub neighbourhood: usize,
+    /// LaCAM's guide paths.
+    pub guide: bool,
+}
+
+/// Whether and how long the first plan is improved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Improve {
+    No,
+    /// At most this many iterations (and no longer than the time limit).
+    Iterations(u64),
+    /// Until the time limit.
+    UntilTimeLimit,
+}
+
+impl Request {
+    /// The request `fleet plan` makes of these arguments: errors are bad usage.
+    pub fn from_args(args: &PlanArgs, robots: usize) -> Result<Self, CliError> {
+        let time_limit = args.planning.time_limit()?;
+        let vertex_edge = args.planning.separation == SeparationArg::VertexEdge;
+        if args.improve.is_some_and(|n| n > 0) && !vertex_edge {
+            return Err(CliError::Usage(
+                "--improve plans with --separation vertex-edge only".to_string(),
+            ));
+        }
+        if args.neighbourhood == 0 {
+            return Err(CliError::Usage(
+                "--neighbourhood must be at least 1".to_string(),
+            ));
+        }
+        let improve = match (args.improve, time_limit, args.method) {
+            (Some(0), _, _) => Improve::No,
+            (Some(n), _, _) => Improve::Iterations(n),
+            // With seed separation --time-limit only bounds the restarts, as it always did.
+            (None, _, _) if !vertex_edge => Improve::No,
+            (None, Some(_), _) => Improve::UntilTimeLimit,
+            (None, None, MethodArg::Lacam) => {
+                Improve::Iterations(robots as u64 * LACAM_DEFAULT_IMPROVE_PER_ROBOT)
+            }
+            (None, None, MethodArg::Prioritized) => Improve::No,
+        };
+        let order = args.order.unwrap_or(match improve {
+            Improve::No => OrderArg::Given,
+            _ => OrderArg::ShortestFirst,
+        });
+        let time_limit = match (time_limit, args.method) {
+            (None, MethodArg::Lacam) => Some(Duration::from_secs_f64(LACAM_DEFAULT_SECONDS)),
+            (limit, _) => limit,
+        };
+        Ok(Self {
+            order,
+            method: args.method,
+            time_limit,
+            improve,
+            neighbourhood: args.neighbourhood,
+            guide: args.guide == Switch::On,
+        })
+    }
 }
 
 /// A planned instance and what it took.
@@ -149,18 +251,18 @@ pub struct Planned {
     pub solved_lb: u64,
     pub file: SolutionFile,
     pub elapsed: Duration,
-    /// What made the paths: the single-robot planner's name, or "lacam".
+    /// Until the first plan (before any improvement).
+    pub first_elapsed: Duration,
+    /// What made the first plan: the single-robot planner's name, or "lacam".
     pub planner: &'static str,
+    /// What LaCAM did, for `--method lacam`.
+    pub lacam: Option<plan::LacamReport>,
+    /// What the improvement step did, when it ran.
+    pub improved: Option<plan::ImproveReport>,
 }
 
 /// Plans a loaded instance: the core of `fleet plan`, also used by `fleet bench`.
-pub fn plan_loaded(
-    loaded: &LoadedInstance,
-    settings: &PlanSettings,
-    order: OrderArg,
-    method: MethodArg,
-    time_limit: Option<Duration>,
-) -> Planned {
+pub fn plan_loaded(loaded: &LoadedInstance, settings: &PlanSettings, request: &Request) -> Planned {
     let instance = Instance {
         grid: &loaded.grid,
         tasks: &loaded.tasks,
@@ -168,38 +270,69 @@ pub fn plan_loaded(
         frozen: &[],
     };
     let started = Instant::now();
+    let time_limit = request.time_limit;
     let mut keep_going = || time_limit.is_none_or(|limit| started.elapsed() < limit);
     let mut workspace = plan::Workspace::new();
     // Computing the order is part of planning, so it is inside the measured time.
-    let initial_order = match order {
-        OrderArg::Given => loaded.order.clone(),
-        OrderArg::GoalTraffic => plan::goal_traffic_order(
-            &loaded.grid,
-            &loaded.tasks,
-            &loaded.order,
-            &mut workspace.distances,
-        ),
+    let given = &loaded.order;
+    let distances = &mut workspace.distances;
+    let initial_order = match request.order {
+        OrderArg::Given => given.clone(),
+        OrderArg::GoalTraffic => {
+            plan::goal_traffic_order(&loaded.grid, &loaded.tasks, given, distances)
+        }
+        OrderArg::ShortestFirst => {
+            plan::shortest_first_order(&loaded.grid, &loaded.tasks, given, distances)
+        }
     };
-    let by_lacam = match method {
-        MethodArg::Prioritized => None,
-        MethodArg::Lacam => plan::lacam_solution(
-            &loaded.grid,
-            &loaded.tasks,
-            &initial_order,
-            &mut workspace.distances,
-            settings.seed,
-            &mut keep_going,
-        ),
+    let (by_lacam, lacam) = match request.method {
+        MethodArg::Prioritized => (None, None),
+        MethodArg::Lacam => {
+            let lacam_settings = plan::LacamSettings {
+                seed: settings.seed,
+                guide: request.guide,
+                ..plan::LacamSettings::default()
+            };
+            let (solution, report) = plan::lacam_solution(
+                &loaded.grid,
+                &loaded.tasks,
+                &initial_order,
+                &mut workspace.distances,
+                &lacam_settings,
+                &mut keep_going,
+            );
+            (solution, Some(report))
+        }
     };
     let planner = match by_lacam {
         Some(_) => "lacam",
         None => settings.planner.name(),
     };
-    let solution = by_lacam.unwrap_or_else(|| {
+    let mut solution = by_lacam.unwrap_or_else(|| {
         plan::plan(
             &instance,
             settings,
             &initial_order,
+            &mut workspace,
+            &mut keep_going,
+        )
+    });
+    let first_elapsed = started.elapsed();
+    let iterations = match request.improve {
+        Improve::No => Some(0),
+        Improve::Iterations(n) => Some(n),
+        Improve::UntilTimeLimit => None,
+    };
+    let improved = (iterations != Some(0)).then(|| {
+        plan::improve(
+            &instance,
+            settings.separation,
+            &mut solution,
+            &plan::ImproveSettings {
+                seed: settings.seed,
+                iterations,
+                neighbourhood: request.neighbourhood,
+            },
             &mut workspace,
             &mut keep_going,
         )
@@ -216,6 +349,22 @@ pub fn plan_loaded(
         elapsed.as_secs_f64() * 1e3,
     );
     file.planner = planner.to_string();
+    if request.method == MethodArg::Lacam {
+        file.method = Some("lacam".to_string());
+    }
+    file.lacam = lacam.map(|r| LacamSummary {
+        end: r.end.name().to_string(),
+        attempts: r.attempts,
+        configurations: r.generated,
+    });
+    file.improvement = improved.map(|r| ImprovementSummary {
+        iterations: r.iterations,
+        accepted: r.accepted,
+        first_soc: r.first_soc,
+        first_solved: r.first_solved,
+        first_ms: first_elapsed.as_secs_f64() * 1e3,
+        expansions: r.expansions,
+    });
     let solved_lb = solution
         .solved
         .iter()
@@ -228,11 +377,14 @@ pub fn plan_loaded(
         solved_lb,
         file,
         elapsed,
+        first_elapsed,
         planner,
+        lacam,
+        improved,
     }
 }
 
-/// One line: solved/N, SOC, SOC/LB, makespan, time.
+/// One line: solved/N, SOC, SOC/LB, makespan, time, and how the plan was made.
 /// SOC/LB compares the solved robots' costs with their own lower bound, so that unsolved
 /// robots do not make it look better than it is.
 pub fn summary_line(planned: &Planned, settings: &PlanSettings) -> String {
@@ -241,19 +393,41 @@ pub fn summary_line(planned: &Planned, settings: &PlanSettings) -> String {
         0 => "-".to_string(),
         lb => format!("{:.3}", file.soc as f64 / lb as f64),
     };
-    format!(
-        "solved {}/{}  soc {}  soc/lb {}  makespan {}  time {:.2} ms  ({}, {}{}, {} order{})",
-        file.solved,
-        file.agents,
-        file.soc,
-        ratio,
-        file.makespan,
-        file.planning_ms,
+    let mut how = format!(
+        "{}, {}{}, {} order{}",
         planned.planner,
         settings.separation.name(),
         if settings.rpp { ", rpp" } else { "" },
         file.orders_tried,
         if file.orders_tried == 1 { "" } else { "s" },
+    );
+    if let Some(r) = &planned.improved {
+        how.push_str(&format!(
+            ", improved from soc {} in {:.2} ms by {} iteration{} ({} kept)",
+            r.first_soc,
+            planned.first_elapsed.as_secs_f64() * 1e3,
+            r.iterations,
+            if r.iterations == 1 { "" } else { "s" },
+            r.accepted,
+        ));
+    }
+    if let Some(r) = planned.lacam.filter(|r| r.end != plan::LacamEnd::Solved) {
+        let why = match r.end {
+            plan::LacamEnd::NoSolution => "found that no plan exists".to_string(),
+            _ => format!(
+                "gave up after {} attempt{} ({} configurations)",
+                r.attempts,
+                if r.attempts == 1 { "" } else { "s" },
+                r.generated
+            ),
+        };
+        how.push_str(&format!(
+            "; lacam {why}, so these are the prioritized paths"
+        ));
+    }
+    format!(
+        "solved {}/{}  soc {}  soc/lb {}  makespan {}  time {:.2} ms  ({how})",
+        file.solved, file.agents, file.soc, ratio, file.makespan, file.planning_ms,
     )
 }
 
@@ -282,13 +456,8 @@ pub fn run(args: &PlanArgs) -> Result<u8, CliError> {
             )));
         }
     }
-    let planned = plan_loaded(
-        &loaded,
-        &settings,
-        args.order,
-        args.method,
-        args.planning.time_limit()?,
-    );
+    let request = Request::from_args(args, loaded.tasks.len())?;
+    let planned = plan_loaded(&loaded, &settings, &request);
     if let Some(out) = &args.out {
         let text = match args.format {
             FormatArg::Json => planned.file.to_json(),
