@@ -235,14 +235,22 @@ proptest! {
         };
         let first = first.unwrap_or_else(|| run(&grid, &tasks, &PlanSettings::default()));
         let settings = ImproveSettings { seed, iterations: Some(iterations), neighbourhood };
-        let improved = |solution: &mut fleet::plan::Solution| {
+        let improved = |solution: &mut fleet::plan::Solution, kept: &mut Vec<(usize, u64)>| {
             improve(
                 &instance, Separation::VertexEdge, solution, &settings,
                 &mut Workspace::new(), &mut || true,
+                &mut |soc, solved| kept.push((solved, soc)),
             )
         };
         let mut solution = first.clone();
-        let report = improved(&mut solution);
+        let mut kept = vec![(first.solved_count(), first.soc())];
+        let report = improved(&mut solution, &mut kept);
+        // Every plan kept on the way is no worse than the one before, the last is the result.
+        for pair in kept.windows(2) {
+            prop_assert!(pair[1].0 > pair[0].0 || (pair[1].0 == pair[0].0 && pair[1].1 <= pair[0].1));
+        }
+        prop_assert_eq!(kept.last(), Some(&(solution.solved_count(), solution.soc())));
+        prop_assert_eq!(kept.len() as u64 - 1, report.accepted);
         let paths = cells_of(&grid, &solution.paths);
         let violations = check_solution(
             &grid, &tasks, &paths, &solution.solved, Separation::VertexEdge,
@@ -260,7 +268,7 @@ proptest! {
             }
         }
         let mut again = first.clone();
-        improved(&mut again);
+        improved(&mut again, &mut Vec::new());
         prop_assert_eq!(again, solution);
     }
 }

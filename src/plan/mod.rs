@@ -47,8 +47,8 @@ pub use lacam::{
 };
 pub use order::{goal_traffic_order, shortest_first_order};
 pub use prioritized::{
-    next_round, plan, plan_in_order, plan_robot, replan_robot, reservations_for, reserve_outcome,
-    rpp_avoid, OrderOutcome, Round, DEFAULT_PROMOTIONS,
+    next_round, plan, plan_in_order, plan_in_order_unless, plan_robot, replan_robot,
+    reservations_for, reserve_outcome, rpp_avoid, OrderOutcome, Round, DEFAULT_PROMOTIONS,
 };
 pub use reservations::{Interval, ReservationTable, FOREVER};
 pub use search::{search, SearchOutcome, SearchProblem, Workspace};

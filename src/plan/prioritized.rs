@@ -35,6 +35,25 @@ impl OrderOutcome {
         self.paths.iter().filter(|p| p.is_some()).count()
     }
 
+    /// The plan as a [`Solution`]: robots without a path stand on their start. One order
+    /// tried, this order's expansions.
+    pub fn into_solution(self, instance: &Instance) -> Solution {
+        let solved = self.paths.iter().map(Option::is_some).collect();
+        let paths = self
+            .paths
+            .into_iter()
+            .enumerate()
+            .map(|(a, p)| p.unwrap_or_else(|| vec![instance.grid.index(instance.tasks[a].start)]))
+            .collect();
+        Solution {
+            paths,
+            solved,
+            order: self.order,
+            expansions: self.expansions,
+            orders_tried: 1,
+        }
+    }
+
     /// Sum of the solved robots' arrival steps.
     pub fn soc(&self) -> u64 {
         self.paths
@@ -260,6 +279,20 @@ pub fn plan_in_order(
     settings: &PlanSettings,
     workspace: &mut Workspace,
 ) -> OrderOutcome {
+    plan_in_order_unless(instance, order, settings, workspace, usize::MAX)
+        .expect("no failure limit")
+}
+
+/// [`plan_in_order`], but `None` as soon as more than `max_failed` robots of a round are
+/// without a path (stuck ones included): for a caller that has a better method for instances
+/// where prioritized planning fails, and wants to know without paying for the repair rounds.
+pub fn plan_in_order_unless(
+    instance: &Instance,
+    order: &[usize],
+    settings: &PlanSettings,
+    workspace: &mut Workspace,
+    max_failed: usize,
+) -> Option<OrderOutcome> {
     let n = instance.tasks.len();
     let mut round = Round::first(order, n);
     let mut paths: Vec<Option<Vec<CellIndex>>> = vec![None; n];
@@ -278,6 +311,8 @@ pub fn plan_in_order(
         for &a in rest {
             previous[a] = paths[a].take();
         }
+        let mut failed = round.stuck.iter().filter(|s| **s).count()
+            + kept.iter().filter(|&&a| paths[a].is_none()).count();
         for &a in rest.iter().filter(|&&a| !round.stuck[a]) {
             let avoid = rpp_avoid(instance, settings, &round, a);
             let outcome = replan_robot(
@@ -291,6 +326,10 @@ pub fn plan_in_order(
             );
             expansions += outcome.expansions;
             reserve_outcome(&mut table, instance, a, outcome.path.as_deref());
+            failed += usize::from(outcome.path.is_none());
+            if failed > max_failed {
+                return None;
+            }
             paths[a] = outcome.path;
         }
         tracing::debug!(
@@ -303,12 +342,12 @@ pub fn plan_in_order(
         match next_round(instance, settings, &round, &paths) {
             Some(next) => round = next,
             None => {
-                return OrderOutcome {
+                return Some(OrderOutcome {
                     paths,
                     order: round.order,
                     expansions,
                     rounds,
-                }
+                })
             }
         }
     }
@@ -366,19 +405,10 @@ pub fn plan(
             best = outcome;
         }
     }
-    let solved = best.paths.iter().map(Option::is_some).collect();
-    let paths = best
-        .paths
-        .into_iter()
-        .enumerate()
-        .map(|(a, p)| p.unwrap_or_else(|| vec![instance.grid.index(instance.tasks[a].start)]))
-        .collect();
     Solution {
-        paths,
-        solved,
-        order: best.order,
         expansions,
         orders_tried,
+        ..best.into_solution(instance)
     }
 }
 

@@ -59,6 +59,7 @@ pub struct ImproveReport {
 /// without a path stand on their start), until `settings.iterations` or `keep_going()` says
 /// stop. Afterwards the plan is still collision-free, solves at least as many robots, and, if
 /// it solves as many, costs no more. A seed-separation instance is left as it is.
+/// `progress(soc, solved)` hears of every plan kept, so that a caller can time them.
 pub fn improve(
     instance: &Instance,
     separation: Separation,
@@ -66,6 +67,7 @@ pub fn improve(
     settings: &ImproveSettings,
     workspace: &mut Workspace,
     keep_going: &mut dyn FnMut() -> bool,
+    progress: &mut dyn FnMut(u64, usize),
 ) -> ImproveReport {
     let mut report = ImproveReport {
         first_soc: solution.soc(),
@@ -80,7 +82,10 @@ pub fn improve(
         report.iterations += 1;
         match lns.iterate(settings.neighbourhood, workspace) {
             replan::Step::Optimal => break,
-            replan::Step::Kept => report.accepted += 1,
+            replan::Step::Kept => {
+                report.accepted += 1;
+                progress(lns.soc(), lns.solved_count());
+            }
             replan::Step::Rejected => {}
         }
     }

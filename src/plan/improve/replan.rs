@@ -97,6 +97,14 @@ impl<'a> Lns<'a> {
         }
     }
 
+    pub(super) fn soc(&self) -> u64 {
+        self.soc
+    }
+
+    pub(super) fn solved_count(&self) -> usize {
+        self.solved_count
+    }
+
     pub(super) fn write_back(self, solution: &mut Solution) {
         solution.paths = self.paths;
         solution.solved = self.solved;
