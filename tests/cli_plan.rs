@@ -459,6 +459,25 @@ fn bad_flags_exit_2() {
         vec!["plan", "configs/maze1.toml", "--promotions", "-1"],
         vec!["plan", "configs/maze1.toml", "--promotions", "300"],
         vec!["plan", "configs/maze1.toml", "--method", "cbs"],
+        vec!["plan", "configs/maze1.toml", "--neighbourhood", "0"],
+        vec!["plan", "configs/maze1.toml", "--improve", "-3"],
+        vec![
+            "plan",
+            "configs/maze1.toml",
+            "--improve",
+            "10",
+            "--separation",
+            "seed",
+        ],
+        vec![
+            "plan",
+            "configs/maze1.toml",
+            "--method",
+            "auto",
+            "--separation",
+            "seed",
+        ],
+        vec!["plan", "configs/maze1.toml", "--guide", "maybe"],
         vec!["validate", "configs/maze1.toml"],
         vec!["validate", "a.map", "b.scen", "many", "s.json"],
         vec!["plan", "configs/maze1.toml", "--format", "xml"],
@@ -561,10 +580,11 @@ fn lacam_refuses_what_it_cannot_plan_with_exit_2() {
 }
 
 #[test]
-fn lacam_without_a_solution_ends_and_hands_back_the_prioritized_plan() {
+fn lacam_without_a_solution_gives_up_at_the_time_limit_and_says_so() {
     // Robots 1 and 2 must swap in a dead-end corridor (no solution), beside a room of eight
-    // robots that multiplies the configurations to search: LaCAM stops at its memory budget
-    // and the prioritized plan (8 of 10) is what comes out.
+    // robots that multiplies the configurations to search: no attempt can try them all, so
+    // LaCAM restarts until the time limit, gives up, and the prioritized plan (8 of 10) is
+    // what comes out, with the summary and the JSON saying so.
     let dir = scratch("lacam-unsolvable");
     let scenario = dir.join("unsolvable.toml");
     let mut text_toml = String::from(
@@ -584,11 +604,199 @@ fn lacam_without_a_solution_ends_and_hands_back_the_prioritized_plan() {
     let out = run(fleet()
         .arg("plan")
         .arg(&scenario)
-        .args(["--method", "lacam", "--out"])
+        .args(["--method", "lacam", "--time-limit", "1", "--out"])
         .arg(&out_file));
     assert_eq!(out.status.code(), Some(3), "{}", text(&out.stderr));
     assert_valid(&[&scenario], &out_file, &[]);
+    let summary = text(&out.stdout);
+    assert!(summary.starts_with("solved 8/10"), "{summary}");
+    assert!(
+        summary.contains("lacam gave up after") && summary.contains("prioritized paths"),
+        "{summary}"
+    );
     let file = json(&out_file);
     assert_eq!(file["planner"], "sipp");
+    assert_eq!(file["method"], "lacam");
+    assert_eq!(file["lacam"]["end"], "gave-up");
+    assert!(
+        file["lacam"]["attempts"].as_u64().unwrap() > 1,
+        "it restarted"
+    );
     assert_eq!(file["solved"], 8);
+}
+
+/// `fleet plan --method lacam` on room-32-32-4-random-1 with all 341 robots and `seed`.
+fn plan_room_341(seed: u64, out: &Path) -> Output {
+    let b = benchmarks();
+    run(fleet()
+        .arg("plan")
+        .arg("--map")
+        .arg(b.join("maps/room-32-32-4.map"))
+        .arg("--scen")
+        .arg(b.join("scen/room-32-32-4-random-1.scen"))
+        .args(["--method", "lacam", "--seed", &seed.to_string(), "--out"])
+        .arg(out))
+}
+
+#[test]
+fn lacam_solves_room_32_32_4_with_all_341_robots_for_seeds_0_to_9() {
+    // Issue 22: seeds 0 and 2 gave up at the memory budget and returned 6 of 341.
+    let dir = scratch("lacam-room");
+    let b = benchmarks();
+    let map = b.join("maps/room-32-32-4.map");
+    let scen = b.join("scen/room-32-32-4-random-1.scen");
+    for seed in 0..10 {
+        let out_file = dir.join(&format!("seed{seed}.json"));
+        let out = plan_room_341(seed, &out_file);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "seed {seed}: {}",
+            text(&out.stderr)
+        );
+        assert!(
+            text(&out.stdout).starts_with("solved 341/341"),
+            "seed {seed}: {}",
+            text(&out.stdout)
+        );
+        assert_valid(&[&map, &scen, Path::new("341")], &out_file, &[]);
+        let file = json(&out_file);
+        assert_eq!(file["planner"], "lacam", "seed {seed}");
+        assert_eq!(file["lacam"]["end"], "solved", "seed {seed}");
+    }
+}
+
+/// A solution file without its measured times, for comparing runs.
+fn without_times(path: &Path) -> serde_json::Value {
+    let mut file = json(path);
+    let object = file.as_object_mut().unwrap();
+    object.remove("planning_ms");
+    if let Some(improvement) = object.get_mut("improvement") {
+        improvement.as_object_mut().unwrap().remove("first_ms");
+    }
+    file
+}
+
+#[test]
+fn improvement_lowers_the_sum_of_costs_and_is_deterministic() {
+    let dir = scratch("improve");
+    let first = dir.join("first.json");
+    let out = plan_random(150, &first, &["--order", "shortest-first"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let first_soc = json(&first)["soc"].as_u64().unwrap();
+    let b = benchmarks();
+    let instance = [
+        b.join("maps/random-32-32-10.map"),
+        b.join("scen/random-32-32-10-random-1.scen"),
+        PathBuf::from("150"),
+    ];
+    let instance: Vec<&Path> = instance.iter().map(PathBuf::as_path).collect();
+    let mut runs = Vec::new();
+    for i in 0..2 {
+        let file = dir.join(&format!("improved{i}.json"));
+        let out = plan_random(150, &file, &["--improve", "300", "--seed", "4"]);
+        assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+        assert_valid(&instance, &file, &[]);
+        let summary = text(&out.stdout);
+        assert!(
+            summary.contains(&format!("improved from soc {first_soc}")),
+            "{summary}"
+        );
+        runs.push(without_times(&file));
+    }
+    assert_eq!(runs[0], runs[1], "the same seed gives the same plan");
+    let improved = &runs[0];
+    assert_eq!(
+        improved["improvement"]["first_soc"].as_u64(),
+        Some(first_soc)
+    );
+    assert_eq!(improved["improvement"]["iterations"].as_u64(), Some(300));
+    assert!(improved["soc"].as_u64().unwrap() < first_soc);
+    // Unasked, prioritized planning does not improve, and says nothing of it.
+    assert!(json(&first).get("improvement").is_none());
+    assert!(json(&first).get("method").is_none());
+    // A time limit improves until it is up.
+    let timed = dir.join("timed.json");
+    let out = plan_random(150, &timed, &["--time-limit", "0.3"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert_valid(&instance, &timed, &[]);
+    let timed = json(&timed);
+    assert!(timed["improvement"]["iterations"].as_u64().unwrap() > 0);
+    assert!(timed["soc"].as_u64().unwrap() <= first_soc);
+}
+
+#[test]
+fn improvement_plans_the_robot_that_prioritized_planning_left_on_its_start() {
+    // warehouse-10-20-10-2-1 with 400 robots: in the given order one robot finds no path.
+    let dir = scratch("improve-unsolved");
+    let b = benchmarks();
+    let map = b.join("maps/warehouse-10-20-10-2-1.map");
+    let scen = b.join("scen/warehouse-10-20-10-2-1-random-1.scen");
+    let plan_with = |extra: &[&str], out_file: &Path| {
+        run(fleet()
+            .arg("plan")
+            .arg("--map")
+            .arg(&map)
+            .arg("--scen")
+            .arg(&scen)
+            .args(["--agents", "400", "--order", "given"])
+            .args(extra)
+            .arg("--out")
+            .arg(out_file))
+    };
+    let first = dir.join("first.json");
+    assert_eq!(plan_with(&[], &first).status.code(), Some(3));
+    assert_eq!(json(&first)["solved"], 399);
+    let improved = dir.join("improved.json");
+    let out = plan_with(&["--improve", "50"], &improved);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stdout));
+    assert_valid(&[&map, &scen, Path::new("400")], &improved, &[]);
+    let file = json(&improved);
+    assert_eq!(file["solved"], 400);
+    assert_eq!(file["improvement"]["first_solved"], 399);
+}
+
+#[test]
+fn improvement_leaves_a_walled_in_robot_on_its_start() {
+    // Robot 1's goal is walled off: no improvement can plan it, it stays where it stands.
+    let dir = scratch("improve-blocked");
+    let out_file = dir.join("blocked.json");
+    let out = run(fleet()
+        .args(["plan", "configs/blocked.toml", "--improve", "50", "--out"])
+        .arg(&out_file)
+        .current_dir(repo(".")));
+    assert_eq!(out.status.code(), Some(3), "{}", text(&out.stderr));
+    assert_valid(&[&repo("configs/blocked.toml")], &out_file, &[]);
+    let file = json(&out_file);
+    let prioritized = plan_config("blocked", 3).1;
+    assert_eq!(file["unsolved"], prioritized["unsolved"]);
+    assert!(file["soc"].as_u64() <= prioritized["soc"].as_u64());
+}
+
+#[test]
+fn auto_takes_prioritized_planning_when_it_works_and_lacam_when_it_does_not() {
+    let dir = scratch("auto");
+    let b = benchmarks();
+    for (map, agents, planner) in [
+        ("random-32-32-10", "100", "sipp"),
+        ("room-32-32-4", "200", "lacam"),
+    ] {
+        let map_file = b.join(format!("maps/{map}.map"));
+        let scen = b.join(format!("scen/{map}-random-1.scen"));
+        let out_file = dir.join(&format!("{map}.json"));
+        let out = run(fleet()
+            .arg("plan")
+            .arg("--map")
+            .arg(&map_file)
+            .arg("--scen")
+            .arg(&scen)
+            .args(["--agents", agents, "--method", "auto", "--out"])
+            .arg(&out_file));
+        assert_eq!(out.status.code(), Some(0), "{map}: {}", text(&out.stderr));
+        assert_valid(&[&map_file, &scen, Path::new(agents)], &out_file, &[]);
+        let file = json(&out_file);
+        assert_eq!(file["planner"], planner, "{map}");
+        assert_eq!(file["method"], "auto");
+        assert!(file["improvement"]["iterations"].as_u64().unwrap() > 0);
+    }
 }

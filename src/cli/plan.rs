@@ -56,7 +56,16 @@ pub enum MethodArg {
     /// scripted obstacles. Should it give up, the prioritized plan is returned and the summary
     /// and the JSON say so.
     Lacam,
+    /// Prioritized planning in the given --order while it leaves at most one robot in a
+    /// hundred without a path (the improvement plans those too); LaCAM once it leaves more,
+    /// decided before any repair round. Improved by default, as --method lacam. The same
+    /// limits as --method lacam.
+    Auto,
 }
+
+/// `--method auto` gives up on prioritized planning once more than one robot in this many
+/// has no path.
+pub const AUTO_FAILED_SHARE: usize = 100;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum FormatArg {
@@ -171,9 +180,10 @@ pub enum Switch {
 /// on until then, and a search that has not found a plan by then gives up (and says so).
 pub const LACAM_DEFAULT_SECONDS: f64 = 10.0;
 
-/// Improvement iterations per robot that `--method lacam` runs when neither --improve nor
-/// --time-limit says otherwise.
-pub const LACAM_DEFAULT_IMPROVE_PER_ROBOT: u64 = 1;
+/// `--method lacam` and `auto` improve for one iteration per this many robots (each
+/// re-plans eight) when neither --improve nor --time-limit says otherwise: a modest default
+/// that stays deterministic.
+pub const LACAM_DEFAULT_ROBOTS_PER_ITERATION: u64 = 4;
 
 /// How `fleet plan` (and `fleet bench`) plans an instance beyond the planning settings, with
 /// every default resolved.
@@ -220,8 +230,8 @@ impl Request {
             // With seed separation --time-limit only bounds the restarts, as it always did.
             (None, _, _) if !vertex_edge => Improve::No,
             (None, Some(_), _) => Improve::UntilTimeLimit,
-            (None, None, MethodArg::Lacam) => {
-                Improve::Iterations(robots as u64 * LACAM_DEFAULT_IMPROVE_PER_ROBOT)
+            (None, None, MethodArg::Lacam | MethodArg::Auto) => {
+                Improve::Iterations((robots as u64).div_ceil(LACAM_DEFAULT_ROBOTS_PER_ITERATION))
             }
             (None, None, MethodArg::Prioritized) => Improve::No,
         };
@@ -230,7 +240,9 @@ impl Request {
             _ => OrderArg::ShortestFirst,
         });
         let time_limit = match (time_limit, args.method) {
-            (None, MethodArg::Lacam) => Some(Duration::from_secs_f64(LACAM_DEFAULT_SECONDS)),
+            (None, MethodArg::Lacam | MethodArg::Auto) => {
+                Some(Duration::from_secs_f64(LACAM_DEFAULT_SECONDS))
+            }
             (limit, _) => limit,
         };
         Ok(Self {
@@ -259,6 +271,8 @@ pub struct Planned {
     pub lacam: Option<plan::LacamReport>,
     /// What the improvement step did, when it ran.
     pub improved: Option<plan::ImproveReport>,
+    /// The plan's (time, sum of costs, solved robots), first plan and every improvement.
+    pub curve: Vec<(Duration, u64, usize)>,
 }
 
 /// Plans a loaded instance: the core of `fleet plan`, also used by `fleet bench`.
@@ -285,9 +299,21 @@ pub fn plan_loaded(loaded: &LoadedInstance, settings: &PlanSettings, request: &R
             plan::shortest_first_order(&loaded.grid, &loaded.tasks, given, distances)
         }
     };
+    // Auto: prioritized planning when it fails for few robots (the improvement step then
+    // plans those too), LaCAM when it fails for many, found out before the repair rounds.
+    let by_priority = match request.method {
+        MethodArg::Auto => plan::plan_in_order_unless(
+            &instance,
+            &initial_order,
+            settings,
+            &mut workspace,
+            loaded.tasks.len() / AUTO_FAILED_SHARE,
+        )
+        .map(|outcome| outcome.into_solution(&instance)),
+        _ => None,
+    };
     let (by_lacam, lacam) = match request.method {
-        MethodArg::Prioritized => (None, None),
-        MethodArg::Lacam => {
+        MethodArg::Lacam | MethodArg::Auto if by_priority.is_none() => {
             let lacam_settings = plan::LacamSettings {
                 seed: settings.seed,
                 guide: request.guide,
@@ -303,12 +329,13 @@ pub fn plan_loaded(loaded: &LoadedInstance, settings: &PlanSettings, request: &R
             );
             (solution, Some(report))
         }
+        _ => (None, None),
     };
     let planner = match by_lacam {
         Some(_) => "lacam",
         None => settings.planner.name(),
     };
-    let mut solution = by_lacam.unwrap_or_else(|| {
+    let mut solution = by_lacam.or(by_priority).unwrap_or_else(|| {
         plan::plan(
             &instance,
             settings,
@@ -318,6 +345,7 @@ pub fn plan_loaded(loaded: &LoadedInstance, settings: &PlanSettings, request: &R
         )
     });
     let first_elapsed = started.elapsed();
+    let mut curve = vec![(first_elapsed, solution.soc(), solution.solved_count())];
     let iterations = match request.improve {
         Improve::No => Some(0),
         Improve::Iterations(n) => Some(n),
@@ -335,6 +363,7 @@ pub fn plan_loaded(loaded: &LoadedInstance, settings: &PlanSettings, request: &R
             },
             &mut workspace,
             &mut keep_going,
+            &mut |soc, solved| curve.push((started.elapsed(), soc, solved)),
         )
     });
     let bounds = plan::lower_bounds(&loaded.grid, &loaded.tasks, &mut workspace.distances);
@@ -349,9 +378,11 @@ pub fn plan_loaded(loaded: &LoadedInstance, settings: &PlanSettings, request: &R
         elapsed.as_secs_f64() * 1e3,
     );
     file.planner = planner.to_string();
-    if request.method == MethodArg::Lacam {
-        file.method = Some("lacam".to_string());
-    }
+    file.method = match request.method {
+        MethodArg::Prioritized => None,
+        MethodArg::Lacam => Some("lacam".to_string()),
+        MethodArg::Auto => Some("auto".to_string()),
+    };
     file.lacam = lacam.map(|r| LacamSummary {
         end: r.end.name().to_string(),
         attempts: r.attempts,
@@ -381,6 +412,7 @@ pub fn plan_loaded(loaded: &LoadedInstance, settings: &PlanSettings, request: &R
         planner,
         lacam,
         improved,
+        curve,
     }
 }
 
@@ -442,15 +474,20 @@ pub fn run(args: &PlanArgs) -> Result<u8, CliError> {
         crate::check_output_file(out).map_err(CliError::Usage)?;
     }
     let settings = args.planning.settings();
-    if args.method == MethodArg::Lacam {
+    if args.method != MethodArg::Prioritized {
+        let method = args
+            .method
+            .to_possible_value()
+            .map(|v| v.get_name().to_string());
+        let method = method.unwrap_or_default();
         if settings.separation != Separation::VertexEdge {
-            return Err(CliError::Usage(
-                "--method lacam plans with --separation vertex-edge only".to_string(),
-            ));
+            return Err(CliError::Usage(format!(
+                "--method {method} plans with --separation vertex-edge only"
+            )));
         }
         if !loaded.obstacles.is_empty() {
             return Err(CliError::Usage(format!(
-                "--method lacam cannot plan around scripted obstacles, and {} has {} of them",
+                "--method {method} cannot plan around scripted obstacles, and {} has {} of them",
                 loaded.source.map,
                 loaded.obstacles.len()
             )));
