@@ -161,7 +161,8 @@ pub struct PlanArgs {
     /// not at all. Vertex-edge separation only.
     #[arg(long, value_name = "ITERATIONS")]
     pub improve: Option<u64>,
-    /// How many robots one improvement iteration plans again together.
+    /// How many robots one improvement iteration plans again together (one around a robot
+    /// without a path takes at least 8).
     #[arg(long, value_name = "N", default_value_t = plan::DEFAULT_NEIGHBOURHOOD)]
     pub neighbourhood: usize,
     /// --method lacam: guide PIBT along space-utilisation paths computed first (as LaCAM3

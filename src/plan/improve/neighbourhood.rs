@@ -59,6 +59,11 @@ impl PlanView<'_> {
     }
 }
 
+/// A delay neighbourhood around a robot without a path takes at least this many robots: it
+/// usually has several robots in its way (Berlin_1_256 with 1000 robots: its last two robots
+/// were solved by neighbourhoods of 8, never by ones of 2 or 4).
+const UNSOLVED_SIZE: usize = 8;
+
 /// The adaptive choice of neighbourhoods and what it remembers between iterations.
 pub(super) struct Chooser {
     weights: [f64; 3],
@@ -85,15 +90,7 @@ impl Chooser {
     }
 
     pub(super) fn choose_kind(&self, rng: &mut SplitMix64) -> Kind {
-        let total: f64 = self.weights.iter().sum();
-        let mut x = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * total;
-        for (kind, w) in KINDS.iter().zip(self.weights) {
-            if x < w {
-                return *kind;
-            }
-            x -= w;
-        }
-        KINDS[KINDS.len() - 1]
+        KINDS[pick(&self.weights, rng)]
     }
 
     /// Records what a neighbourhood of `kind` gained (0 when it was rejected or equal).
@@ -134,6 +131,11 @@ impl Chooser {
             }
         };
         self.tabu[first] = true;
+        let size = if plan.solved[first] {
+            size
+        } else {
+            size.max(UNSOLVED_SIZE)
+        };
         let mut members = vec![first];
         // As many walks as it takes, within reason: a robot with room around it has no one
         // in its way.
@@ -171,6 +173,19 @@ impl Chooser {
         }
         members
     }
+}
+
+/// An index drawn with probability proportional to its weight.
+fn pick(weights: &[f64], rng: &mut SplitMix64) -> usize {
+    let total: f64 = weights.iter().sum();
+    let mut x = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * total;
+    for (i, &w) in weights.iter().enumerate() {
+        if x < w {
+            return i;
+        }
+        x -= w;
+    }
+    weights.len() - 1
 }
 
 fn by_chance(plan: &PlanView, size: usize, rng: &mut SplitMix64) -> Vec<usize> {

@@ -12,10 +12,6 @@ use super::super::{
 use super::neighbourhood::{Chooser, PlanView};
 use super::occupancy::Occupancy;
 
-/// Robots an iteration plans again unless told otherwise: MAPF-LNS found 8 a good size on the
-/// MovingAI maps; see docs/BENCHMARKS-PLANNING.md for what was measured here.
-pub const DEFAULT_NEIGHBOURHOOD: usize = 8;
-
 /// What one iteration did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Step {
@@ -110,6 +106,7 @@ impl<'a> Lns<'a> {
         solution.solved = self.solved;
     }
 
+    /// One iteration with a neighbourhood of about `size` robots.
     pub(super) fn iterate(&mut self, size: usize, workspace: &mut Workspace) -> Step {
         if self.solved_count == self.reachable && self.soc == self.reachable_lb {
             return Step::Optimal;

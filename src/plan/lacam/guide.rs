@@ -42,43 +42,148 @@ impl Guides {
 
 /// Who is where when on the guide paths.
 struct Meetings {
-    /// (cell, step) -> the robots whose guide path is there then.
-    by_step: FxHashMap<u64, SmallVec<[u32; 2]>>,
+    steps: StepTable,
     /// Per cell: the steps at which guide paths pass it.
     passes: Vec<SmallVec<[u32; 2]>>,
     /// Per cell: the arrival steps of the robots whose guide path ends there.
     ends: Vec<SmallVec<[u32; 1]>>,
 }
 
+/// (cell, step) -> the guide paths there. Dense arrays when the map times the longest guide
+/// path is small enough (a lookup is an index; the guide searches do little else), a hash
+/// map otherwise.
+enum StepTable {
+    Dense {
+        horizon: u32,
+        /// Per (cell, step): how many robots, and the XOR of their numbers, which names the
+        /// robot when there is one (enough to see a swap).
+        count: Vec<u16>,
+        robots_xor: Vec<u32>,
+    },
+    Sparse(FxHashMap<u64, SmallVec<[u32; 2]>>),
+}
+
+/// Cells times steps up to which the step table is dense (6 bytes each).
+const DENSE_LIMIT: usize = 1 << 22;
+
 fn key(cell: CellIndex, t: u32) -> u64 {
     ((cell as u64) << 32) | t as u64
 }
 
+impl StepTable {
+    fn new(cells: usize, horizon: u32) -> Self {
+        let size = cells.saturating_mul(horizon as usize);
+        if size <= DENSE_LIMIT {
+            StepTable::Dense {
+                horizon,
+                count: vec![0; size],
+                robots_xor: vec![0; size],
+            }
+        } else {
+            StepTable::Sparse(FxHashMap::default())
+        }
+    }
+
+    fn count(&self, cell: CellIndex, t: u32) -> u32 {
+        match self {
+            StepTable::Dense { horizon, count, .. } => {
+                if t < *horizon {
+                    count[(cell * horizon + t) as usize] as u32
+                } else {
+                    0
+                }
+            }
+            StepTable::Sparse(map) => map.get(&key(cell, t)).map_or(0, |r| r.len() as u32),
+        }
+    }
+
+    /// Robots that are on `from` at `t + 1` and on `to` at `t`: moving the other way.
+    fn swaps(&self, from: CellIndex, to: CellIndex, t: u32) -> u32 {
+        match self {
+            StepTable::Dense {
+                horizon,
+                count,
+                robots_xor,
+            } => {
+                if t + 1 >= *horizon {
+                    return 0;
+                }
+                let (coming, leaving) = (
+                    (from * horizon + t + 1) as usize,
+                    (to * horizon + t) as usize,
+                );
+                // Exact when one robot is on each; where more are, the vertex meetings
+                // already count them.
+                u32::from(
+                    count[coming] == 1
+                        && count[leaving] == 1
+                        && robots_xor[coming] == robots_xor[leaving],
+                )
+            }
+            StepTable::Sparse(map) => {
+                let Some(coming) = map.get(&key(from, t + 1)) else {
+                    return 0;
+                };
+                let leaving = map.get(&key(to, t)).map_or(&[][..], |r| r.as_slice());
+                coming.iter().filter(|j| leaving.contains(j)).count() as u32
+            }
+        }
+    }
+
+    fn add(&mut self, robot: u32, cell: CellIndex, t: u32) {
+        match self {
+            StepTable::Dense {
+                horizon,
+                count,
+                robots_xor,
+            } => {
+                if t < *horizon {
+                    let i = (cell * *horizon + t) as usize;
+                    count[i] += 1;
+                    robots_xor[i] ^= robot;
+                }
+            }
+            StepTable::Sparse(map) => map.entry(key(cell, t)).or_default().push(robot),
+        }
+    }
+
+    fn remove(&mut self, robot: u32, cell: CellIndex, t: u32) {
+        match self {
+            StepTable::Dense {
+                horizon,
+                count,
+                robots_xor,
+            } => {
+                if t < *horizon {
+                    let i = (cell * *horizon + t) as usize;
+                    count[i] -= 1;
+                    robots_xor[i] ^= robot;
+                }
+            }
+            StepTable::Sparse(map) => {
+                if let Some(list) = map.get_mut(&key(cell, t)) {
+                    if let Some(i) = list.iter().position(|&r| r == robot) {
+                        list.swap_remove(i);
+                    }
+                }
+            }
+        }
+    }
+}
+
 impl Meetings {
-    fn new(cells: usize) -> Self {
+    fn new(cells: usize, horizon: u32) -> Self {
         Self {
-            by_step: FxHashMap::default(),
+            steps: StepTable::new(cells, horizon),
             passes: vec![SmallVec::new(); cells],
             ends: vec![SmallVec::new(); cells],
         }
     }
 
-    fn robots_at(&self, cell: CellIndex, t: u32) -> &[u32] {
-        self.by_step
-            .get(&key(cell, t))
-            .map_or(&[], |r| r.as_slice())
-    }
-
     /// Meetings of a move `from → to` leaving at step `t`.
     fn of_move(&self, from: CellIndex, to: CellIndex, t: u32) -> u32 {
-        let vertex = self.robots_at(to, t + 1).len() as u32;
-        let coming = self.robots_at(from, t + 1);
-        let swaps = if coming.is_empty() {
-            0
-        } else {
-            let leaving = self.robots_at(to, t);
-            coming.iter().filter(|j| leaving.contains(j)).count() as u32
-        };
+        let vertex = self.steps.count(to, t + 1);
+        let swaps = self.steps.swaps(from, to, t);
         let parked = self.ends[to as usize]
             .iter()
             .filter(|&&e| e < t + 1)
@@ -86,8 +191,6 @@ impl Meetings {
         vertex + swaps + parked
     }
 
-    /// Meetings of a robot that arrives on `goal` at step `t` and stays: robots that pass
-    /// later.
     fn of_arrival(&self, goal: CellIndex, t: u32) -> u32 {
         self.passes[goal as usize]
             .iter()
@@ -109,10 +212,7 @@ impl Meetings {
 
     fn add(&mut self, robot: usize, path: &[CellIndex]) {
         for (t, &cell) in path.iter().enumerate() {
-            self.by_step
-                .entry(key(cell, t as u32))
-                .or_default()
-                .push(robot as u32);
+            self.steps.add(robot as u32, cell, t as u32);
             self.passes[cell as usize].push(t as u32);
         }
         if let Some(&last) = path.last() {
@@ -122,11 +222,7 @@ impl Meetings {
 
     fn remove(&mut self, robot: usize, path: &[CellIndex]) {
         for (t, &cell) in path.iter().enumerate() {
-            if let Some(list) = self.by_step.get_mut(&key(cell, t as u32)) {
-                if let Some(i) = list.iter().position(|&r| r == robot as u32) {
-                    list.swap_remove(i);
-                }
-            }
+            self.steps.remove(robot as u32, cell, t as u32);
             let passes = &mut self.passes[cell as usize];
             if let Some(i) = passes.iter().position(|&s| s == t as u32) {
                 passes.swap_remove(i);
@@ -153,7 +249,12 @@ pub(super) fn guides(
 ) -> Guides {
     let n = starts.len();
     let mut rng = SplitMix64::new(seed);
-    let mut meetings = Meetings::new(grid.len());
+    // A guide path is at most the margin longer than its robot's distance.
+    let horizon = (0..n)
+        .map(|a| distance[a].get(starts[a]).saturating_add(GUIDE_MARGIN + 1))
+        .max()
+        .unwrap_or(1);
+    let mut meetings = Meetings::new(grid.len(), horizon);
     let mut paths: Vec<Vec<CellIndex>> = vec![Vec::new(); n];
     let mut search = GuideSearch::new(grid.len());
     let mut total = u64::MAX;
