@@ -7,7 +7,7 @@
 //! # Layout
 //!
 //! - [`map`]: grids, MovingAI `.map`/`.scen` files, fleet's TOML scenarios, BFS distances.
-//! - [`plan`]: reservation table, SIPP, space-time A*, prioritized planning, the checker.
+//! - [`plan`]: reservation table, SIPP, space-time A*, prioritized planning, LaCAM, the improvement step, the checker.
 //! - [`control`]: differential-drive kinematics, the heading PID and the waypoint tracker.
 //! - [`sim`]: the simulated world (bodies, walls, scripted obstacles), collisions, the trace.
 //! - [`protocol`]: the bytes on the bus: message types, service names and settings, validation.

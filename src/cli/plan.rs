@@ -90,10 +90,13 @@ pub struct PlanningArgs {
     /// Other priority orders to try while robots remain unsolved.
     #[arg(long, default_value_t = 0)]
     pub restarts: u32,
-    /// Seed of the random priority orders.
+    /// Seed of every random choice: restarts' priority orders, LaCAM's tie-breaking and
+    /// restarts, the improvement's neighbourhoods.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Stop trying new orders after this many seconds (the first order always completes).
+    /// fleet plan: plan for at most this many seconds. Restarts and LaCAM stop at it (the
+    /// first priority order always completes), and the time left after the first plan goes
+    /// to improving it (vertex-edge separation; see --improve).
     #[arg(long, value_name = "SECS")]
     pub time_limit: Option<f64>,
     /// How often a robot without a path that a robot above crossed moves up the order before
@@ -157,8 +160,8 @@ pub struct PlanArgs {
     pub planning: PlanningArgs,
     /// Improve the first plan by large-neighbourhood search for at most this many iterations
     /// (0: not at all); stops earlier at --time-limit. Without --improve, a plan is improved
-    /// until --time-limit when one is given, for --method lacam by default, and otherwise
-    /// not at all. Vertex-edge separation only.
+    /// until --time-limit when one is given, by --method lacam and auto for one iteration
+    /// per 4 robots, and otherwise not at all. Vertex-edge separation only.
     #[arg(long, value_name = "ITERATIONS")]
     pub improve: Option<u64>,
     /// How many robots one improvement iteration plans again together (one around a robot

@@ -1,10 +1,11 @@
-//! Prioritized space-time planning: the reservation table, two single-robot planners (SIPP and
-//! space-time A*) that agree on cost, priority orders with random restarts, and an independent
-//! solution checker.
+//! Multi-robot planning: the reservation table, two single-robot planners (SIPP and
+//! space-time A*) that agree on cost, prioritized planning with priority orders and random
+//! restarts, LaCAM for the instances prioritized planning cannot finish, an improvement step
+//! (large-neighbourhood search) for any complete plan, and an independent solution checker.
 //!
 //! Pure: no clock, no IO, no iceoryx2. The same instance, order and settings give the same
-//! paths. The only outside influence is the `keep_going` callback of [`plan`], through which a
-//! caller imposes a time limit on random restarts.
+//! paths. The only outside influence is the `keep_going` callback of [`plan`],
+//! [`lacam_solution`] and [`improve`], through which a caller imposes a time limit.
 //!
 //! # Layout
 //!

@@ -12,8 +12,18 @@
 //! when a configuration is revisited, so the search is complete: it finds a solution when one
 //! exists and, given the memory, says so when none does.
 //!
-//! Solutions are feasible but not near-optimal (robots shuffle aside and back); the paths use
-//! the vertex-edge separation rule only.
+//! In practice a search either reaches the goals within a few hundred configurations or
+//! walks for ever: PIBT keeps a few dozen robots circling in one room while the depth-first
+//! search, whose low-level trees grow by one robot per level, never gets round to the
+//! successor that would free them (room-32-32-4 with 341 robots: seeds 0 and 2 of issue 22;
+//! LaCAM3 without its extras fails a quarter of the seeds the same way). So an attempt that
+//! comes no closer to the goals for a while, or fills its memory, starts again with a new
+//! seed, each attempt given twice the patience of the one before, which keeps the search
+//! complete; only `keep_going` ends it without a plan, and the report says how it ended.
+//!
+//! Optional guide paths (see `guide`) spread the robots over the map before the search.
+//! Solutions are feasible but not near-optimal (robots shuffle aside and back; the
+//! improvement step makes them better); the paths use the vertex-edge separation rule only.
 
 mod adapt;
 mod guide;
