@@ -137,6 +137,11 @@ impl Chooser {
             size.max(UNSOLVED_SIZE)
         };
         let mut members = vec![first];
+        if !plan.solved[first] {
+            // Walks from its start rarely get far; the robots in its way may stand anywhere
+            // along its shortest way, up to its goal.
+            shortest_way(plan, first, &mut members, size, rng);
+        }
         // As many walks as it takes, within reason: a robot with room around it has no one
         // in its way.
         for _ in 0..size * 4 {
@@ -201,6 +206,50 @@ fn by_chance(plan: &PlanView, size: usize, rng: &mut SplitMix64) -> Vec<usize> {
         }
     }
     members
+}
+
+/// The robots on a shortest way of `robot` (random among equals) from its start at step 0,
+/// each where it is when the robot would be, and those that come onto its goal after it.
+fn shortest_way(
+    plan: &PlanView,
+    robot: usize,
+    members: &mut Vec<usize>,
+    size: usize,
+    rng: &mut SplitMix64,
+) {
+    let distance = &plan.distance[robot];
+    let add = |other: usize, members: &mut Vec<usize>| {
+        if members.len() < size
+            && other != robot
+            && plan.eligible(other)
+            && !members.contains(&other)
+        {
+            members.push(other);
+        }
+    };
+    let mut cell = plan.paths[robot][0];
+    let mut t = 0;
+    let mut closer = [0 as CellIndex; 4];
+    while distance.get(cell) > 0 {
+        let mut count = 0;
+        for n in plan.grid.neighbours(cell) {
+            if distance.get(n) < distance.get(cell) {
+                closer[count] = n;
+                count += 1;
+            }
+        }
+        if count == 0 {
+            return;
+        }
+        cell = closer[rng.below(count)];
+        t += 1;
+        if let Some(other) = plan.occupancy.at(cell, t) {
+            add(other, members);
+        }
+    }
+    for other in plan.occupancy.visitors(cell) {
+        add(other, members);
+    }
 }
 
 /// One random walk through space-time for `walker`, from a random step of its path (from its
