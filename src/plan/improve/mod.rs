@@ -100,3 +100,85 @@ pub fn improve(
     lns.write_back(solution);
     report
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::{test_grid, Cell, CellIndex, Task};
+    use crate::plan::{check_solution, plan_in_order, PlanSettings};
+
+    fn task(s: (u32, u32), g: (u32, u32)) -> Task {
+        Task {
+            start: Cell::new(s.0, s.1),
+            goal: Cell::new(g.0, g.1),
+        }
+    }
+
+    #[test]
+    fn improved_paths_keep_clear_of_scripted_obstacles_and_frozen_cells() {
+        let grid = test_grid(&["........", "........", "........", "........"]);
+        let tasks = [
+            task((0, 0), (7, 3)),
+            task((7, 0), (0, 3)),
+            task((0, 3), (7, 0)),
+            task((3, 0), (4, 3)),
+        ];
+        // An obstacle sweeping row 1 to the right and row 2 back, and a frozen body.
+        let sweep: Vec<CellIndex> = (0..8)
+            .map(|x| grid.index(Cell::new(x, 1)))
+            .chain((0..8).rev().map(|x| grid.index(Cell::new(x, 2))))
+            .collect();
+        let obstacles = [sweep.clone()];
+        let frozen = [grid.index(Cell::new(5, 3))];
+        let instance = Instance {
+            grid: &grid,
+            tasks: &tasks,
+            obstacles: &obstacles,
+            frozen: &frozen,
+        };
+        let mut workspace = Workspace::new();
+        let first = plan_in_order(
+            &instance,
+            &[1, 0, 3, 2],
+            &PlanSettings::default(),
+            &mut workspace,
+        )
+        .into_solution(&instance);
+        let mut solution = first.clone();
+        let settings = ImproveSettings {
+            seed: 1,
+            iterations: Some(200),
+            neighbourhood: 3,
+        };
+        let report = improve(
+            &instance,
+            Separation::VertexEdge,
+            &mut solution,
+            &settings,
+            &mut workspace,
+            &mut || true,
+            &mut |_, _| {},
+        );
+        assert_eq!(first.solved_count(), 4);
+        // The given order is poor here: the improvement does change the plan.
+        assert!(
+            report.accepted > 0 && solution.soc() < first.soc(),
+            "{report:?}"
+        );
+        // The checker sees the obstacle and the frozen body as two more robots.
+        let mut all_tasks = tasks.to_vec();
+        all_tasks.push(task((0, 1), (grid.cell(sweep[sweep.len() - 1]).x, 2)));
+        all_tasks.push(task((5, 3), (5, 3)));
+        let mut paths: Vec<Vec<Cell>> = solution
+            .paths
+            .iter()
+            .map(|p| p.iter().map(|&c| grid.cell(c)).collect())
+            .collect();
+        paths.push(sweep.iter().map(|&c| grid.cell(c)).collect());
+        paths.push(vec![Cell::new(5, 3)]);
+        let mut solved = solution.solved.clone();
+        solved.extend([true, true]);
+        let violations = check_solution(&grid, &all_tasks, &paths, &solved, Separation::VertexEdge);
+        assert!(violations.is_empty(), "{violations:?}");
+    }
+}

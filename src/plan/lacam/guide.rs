@@ -390,3 +390,43 @@ impl GuideSearch {
         path
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::{test_grid, Cell};
+
+    /// A robot's guide path, from its start along `next`.
+    fn follow(guides: &Guides, robot: usize, start: CellIndex, goal: CellIndex) -> Vec<CellIndex> {
+        let mut path = vec![start];
+        while let Some(next) = guides.next(robot, *path.last().unwrap()) {
+            path.push(next);
+            assert!(path.len() < 50, "a guide path ends");
+        }
+        assert_eq!(path.last(), Some(&goal));
+        path
+    }
+
+    #[test]
+    fn two_robots_crossing_in_the_middle_get_guides_that_never_meet() {
+        // Both shortest ways cross the centre (2, 2) at step 2; one of them goes round.
+        let grid = test_grid(&[".....", ".....", ".....", ".....", "....."]);
+        let cell = |x, y| grid.index(Cell::new(x, y));
+        let starts = [cell(0, 2), cell(2, 0)];
+        let goals = [cell(4, 2), cell(2, 4)];
+        let distance: Vec<_> = goals
+            .iter()
+            .map(|&g| Arc::new(DistanceTable::new(&grid, g)))
+            .collect();
+        let guides = guides(&grid, &starts, &goals, &distance, 0, &mut || true);
+        let a = follow(&guides, 0, starts[0], goals[0]);
+        let b = follow(&guides, 1, starts[1], goals[1]);
+        for t in 0..a.len().max(b.len()) {
+            let at = |p: &[CellIndex]| p[t.min(p.len() - 1)];
+            assert_ne!(at(&a), at(&b), "both on one cell at step {t}: {a:?} {b:?}");
+        }
+        assert!(a.len() + b.len() <= 5 + 5 + 2 * GUIDE_MARGIN as usize);
+        // Off its guide path a robot has no guide cell.
+        assert_eq!(guides.next(0, cell(0, 0)), None);
+    }
+}
