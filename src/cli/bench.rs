@@ -407,14 +407,17 @@ pub struct VersusFile {
 fn run_lacam3_suite(args: &BenchArgs) -> Result<u8, CliError> {
     let saved: Option<VersusFile> = match &args.lacam3_results {
         Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|e| CliError::BadFile {
-                path: path.display().to_string(),
-                message: format!("cannot read the file: {e}"),
+            let text = std::fs::read_to_string(path).map_err(|source| CliError::Unreadable {
+                path: path.clone(),
+                source,
             })?;
-            Some(serde_json::from_str(&text).map_err(|e| CliError::BadFile {
-                path: format!("{}:{}", path.display(), e.line()),
-                message: format!("not a fleet bench results file: {e}"),
-            })?)
+            Some(
+                serde_json::from_str(&text).map_err(|source| CliError::NotBenchResults {
+                    path: path.clone(),
+                    line: source.line(),
+                    source,
+                })?,
+            )
         }
         None => None,
     };
@@ -447,14 +450,10 @@ fn run_lacam3_suite(args: &BenchArgs) -> Result<u8, CliError> {
                 .iter()
                 .find(|r| r.map == map && r.agents == agents)
                 .cloned()
-                .ok_or_else(|| CliError::BadFile {
-                    path: args
-                        .lacam3_results
-                        .as_deref()
-                        .unwrap_or(Path::new(""))
-                        .display()
-                        .to_string(),
-                    message: format!("no LaCAM3 figures for {map} with {agents} robots"),
+                .ok_or_else(|| CliError::NoBaselineFigures {
+                    path: args.lacam3_results.clone().unwrap_or_default(),
+                    map: map.to_string(),
+                    agents,
                 })?,
             None => VersusRecord {
                 map: map.to_string(),
@@ -622,20 +621,25 @@ fn run_lacam3(
         .arg("-o")
         .arg(out)
         .status()
-        .map_err(|e| CliError::Failed(format!("{}: cannot run LaCAM3: {e}", bin.display())))?;
+        .map_err(|source| CliError::BaselineNotStarted {
+            bin: bin.to_path_buf(),
+            source,
+        })?;
     if !status.success() {
-        return Err(CliError::Failed(format!(
-            "{}: LaCAM3 failed on {map} with {agents} robots ({status})",
-            bin.display()
-        )));
+        return Err(CliError::BaselineFailed {
+            bin: bin.to_path_buf(),
+            map: map.to_string(),
+            agents,
+            status,
+        });
     }
-    let text = std::fs::read_to_string(out).map_err(|e| CliError::BadFile {
-        path: out.display().to_string(),
-        message: format!("cannot read LaCAM3's result: {e}"),
+    let text = std::fs::read_to_string(out).map_err(|e| CliError::BadBaselineResult {
+        path: out.to_path_buf(),
+        reason: format!("cannot read the file: {e}"),
     })?;
-    parse_lacam3_result(&text, loaded).map_err(|message| CliError::BadFile {
-        path: out.display().to_string(),
-        message,
+    parse_lacam3_result(&text, loaded).map_err(|reason| CliError::BadBaselineResult {
+        path: out.to_path_buf(),
+        reason,
     })
 }
 

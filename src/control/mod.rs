@@ -1,4 +1,5 @@
-//! Driving one robot body: differential-drive kinematics, the heading PID, the waypoint
+//! Driving one robot body: its parameters and the ranges they must lie in ([`BodyParams`],
+//! [`ControllerGains`]), differential-drive kinematics, the heading PID, the waypoint
 //! tracker and the helper that turns a plan into a moving target point.
 //!
 //! This layer is pure: no clock, no IO, no iceoryx2. Every function takes the sim time or the
@@ -10,14 +11,20 @@
 //! Frames: world x to the right, y downward (rows), metres; cell (x, y) has its centre at
 //! ((x+0.5)·cell_m, (y+0.5)·cell_m); headings are radians from +x toward +y, normalised to
 //! (-π, π]. In this frame the usual unicycle equations x' = v cos θ, y' = v sin θ, θ' = ω hold.
+//! A pose is an `Isometry2` (the body's frame in the world), a position a `Point2` and a
+//! move or velocity a `Vector2` (nalgebra), so that a point is never used as a vector.
 
 mod diff_drive;
+mod params;
 mod pid;
 mod plan_follower;
 mod pose;
 mod tracker;
 
 pub use diff_drive::{DiffDrive, WheelSpeeds};
+pub use params::{
+    check_pace, BodyParams, ControllerGains, Limits, ParamError, Shown, MIN_TICKS_PER_STEP,
+};
 pub use pid::{Pid, PidTerms};
 pub use plan_follower::{PlanFollower, DEFAULT_TRAVEL_FRACTION};
 pub use pose::{cell_centre_m, cell_containing, hold_point_m, wrap_angle_rad, Pose};
@@ -41,18 +48,19 @@ pub enum ControlError {
 #[cfg(test)]
 mod closed_loop_tests {
     use super::*;
-    use crate::map::{BodyParams, Cell, ControllerGains};
+    use crate::map::Cell;
+    use nalgebra::{Point2, Vector2};
 
     /// Distance from `p` to the segment a–b.
-    fn to_segment_m(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
-        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-        let length2 = dx * dx + dy * dy;
+    fn to_segment_m(p: Point2<f64>, a: Point2<f64>, b: Point2<f64>) -> f64 {
+        let along: Vector2<f64> = b - a;
+        let length2 = along.norm_squared();
         let s = if length2 == 0.0 {
             0.0
         } else {
-            (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / length2).clamp(0.0, 1.0)
+            ((p - a).dot(&along) / length2).clamp(0.0, 1.0)
         };
-        (p.0 - (a.0 + s * dx)).hypot(p.1 - (a.1 + s * dy))
+        nalgebra::distance(&p, &(a + along * s))
     }
 
     #[test]
@@ -78,7 +86,7 @@ mod closed_loop_tests {
         let mut follower = PlanFollower::new(cells.clone(), t0_s, step_s, cell_m).unwrap();
         let mut tracker = WaypointTracker::new(&body, &gains, TrackerSettings::default());
         let drive = DiffDrive::from(&body);
-        let centres: Vec<(f64, f64)> = cells.iter().map(|c| cell_centre_m(*c, cell_m)).collect();
+        let centres: Vec<Point2<f64>> = cells.iter().map(|c| cell_centre_m(*c, cell_m)).collect();
         let mut pose = Pose::at_cell(cells[0], cell_m);
         let mut worst_off_path_m: f64 = 0.0;
         let mut worst_on_time_m: f64 = 0.0;

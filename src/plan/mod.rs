@@ -51,7 +51,10 @@ pub use prioritized::{
     next_round, plan, plan_in_order, plan_in_order_unless, plan_robot, replan_robot,
     reservations_for, reserve_outcome, rpp_avoid, OrderOutcome, Round, DEFAULT_PROMOTIONS,
 };
-pub use reservations::{Interval, ReservationTable, FOREVER};
+pub use reservations::{
+    clear_table, reserve_path_in, reserve_static_in, CellSlot, Interval, ReservationTable,
+    TableFull, TableMeta, TableParts, TableStore, TableView, FOREVER,
+};
 pub use search::{search, SearchOutcome, SearchProblem, Workspace};
 pub use settings::{PlanSettings, Planner, Separation};
 pub use sipp::{sipp, sipp_with, SippScratch};

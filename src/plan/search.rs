@@ -6,13 +6,13 @@ use crate::map::{CellIndex, DistanceCache, DistanceTable, Grid};
 
 use super::astar::space_time_astar;
 use super::sipp::{sipp_with, SippScratch};
-use super::{Planner, ReservationTable};
+use super::{Planner, TableView};
 
 /// One robot's search: from `start` at step 0 to `goal`, staying there for ever.
 #[derive(Clone, Copy)]
 pub struct SearchProblem<'a> {
     pub grid: &'a Grid,
-    pub table: &'a ReservationTable,
+    pub table: TableView<'a>,
     pub start: CellIndex,
     pub goal: CellIndex,
     /// Distances to `goal`: the heuristic.

@@ -4,12 +4,12 @@
 //! `status` step reached. A robot that is late therefore costs time, never a collision.
 
 use crate::control::{
-    cell_centre_m, wrap_angle_rad, ControlError, PlanFollower, Pose, Target, TrackerSettings,
-    WaypointTracker, WheelSpeeds,
+    cell_centre_m, wrap_angle_rad, BodyParams, ControlError, ControllerGains, PlanFollower, Pose,
+    Target, TrackerSettings, WaypointTracker, WheelSpeeds,
 };
 use rustc_hash::FxHashMap;
 
-use crate::map::{BodyParams, CellIndex, ControllerGains, Grid};
+use crate::map::{CellIndex, Grid};
 
 /// Who must have reached which step of their path before this robot may start a move.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,14 +41,27 @@ pub fn dependencies(mine: &[CellIndex], others: &[Option<&[CellIndex]>]) -> Vec<
     // Who visits this robot's cells, and when, in one pass over the other paths (each path
     // once, instead of once per step of this one: with 256 robots that scan was a robot's
     // largest cost when execution begins, and every robot begins at the same moment).
+    // A bit per cell up to this robot's largest says whether the cell is one of its own, so
+    // that the cells of a thousand other paths are each a bit test, and only the few it
+    // shares a map lookup.
     let mut visits: FxHashMap<CellIndex, Vec<(usize, usize)>> = FxHashMap::default();
+    let top = mine.iter().copied().max().unwrap_or(0) as usize;
+    let mut own = vec![0u64; top / 64 + 1];
     for &c in mine {
         visits.entry(c).or_default();
+        own[c as usize / 64] |= 1 << (c % 64);
     }
+    let is_own = |c: CellIndex| {
+        let c = c as usize;
+        c <= top && own[c / 64] & (1 << (c % 64)) != 0
+    };
     for (r, path) in others.iter().enumerate() {
         let Some(path) = path else { continue };
-        for (t, c) in path.iter().enumerate() {
-            if let Some(v) = visits.get_mut(c) {
+        for (t, &c) in path.iter().enumerate() {
+            if !is_own(c) {
+                continue;
+            }
+            if let Some(v) = visits.get_mut(&c) {
                 v.push((r, t));
             }
         }
@@ -199,7 +212,7 @@ impl Execution {
         self.reached as usize + 1 >= self.cells.len() && self.follower.is_finished(now_s)
     }
 
-    fn centre_m(&self, cell: CellIndex) -> (f64, f64) {
+    fn centre_m(&self, cell: CellIndex) -> nalgebra::Point2<f64> {
         let c = crate::map::Cell::new(cell % self.width, cell / self.width);
         cell_centre_m(c, self.cell_m)
     }
@@ -232,7 +245,7 @@ impl Execution {
         // drove up to it (four robots rotating round a 2 x 2 block came within 0.3 mm).
         let faces = |t: Target| {
             t.facing_rad
-                .is_none_or(|f| wrap_angle_rad(f - pose.heading_rad).abs() <= READY_FACING_RAD)
+                .is_none_or(|f| wrap_angle_rad(f - pose.heading_rad()).abs() <= READY_FACING_RAD)
         };
         let (mut may_enter, mut only_followed) = (!self.halted, !self.halted);
         if let Some(k) = self.follower.next_step().filter(|_| !self.halted) {

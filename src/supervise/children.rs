@@ -98,7 +98,7 @@ impl Children {
     }
 
     /// Sends SIGINT to every running child, as Ctrl-C on the terminal would: it reaches a
-    /// child in a session of its own (see [`own_session`]), which the terminal's signal
+    /// child in a session of its own (see `own_session`), which the terminal's signal
     /// misses, and every child when the supervisor alone was signalled.
     pub fn interrupt_all(&self) {
         for (_, child) in &self.running {
@@ -142,12 +142,11 @@ impl Children {
     }
 }
 
+/// The child is not reaped yet (it is among the running), so its pid names it and no other
+/// process.
 fn send_sigint(child: &std::process::Child) {
-    if let Ok(pid) = libc::pid_t::try_from(child.id()) {
-        // SAFETY: kill(2) takes no pointers; the pid is a child not yet reaped, so it names
-        // this child and no other process.
-        unsafe { libc::kill(pid, libc::SIGINT) };
-    }
+    use rustix::process::{kill_process, Pid, Signal};
+    let _ = kill_process(Pid::from_child(child), Signal::INT);
 }
 
 impl Drop for Children {
@@ -167,12 +166,15 @@ impl Drop for Children {
 /// run fell apart. (Without autogroup, or under a cgroup manager, nothing changes.)
 pub(crate) fn own_session(command: &mut Command) -> &mut Command {
     use std::os::unix::process::CommandExt;
-    // SAFETY: the hook runs in the forked child before exec and calls only setsid(2), which
-    // is async-signal-safe and touches no memory; it cannot fail in a fresh child (not a
-    // group leader), and if it did the child would merely stay in this session.
+    // std has no safe way to start a child in a new session (`process_group` makes a new
+    // group, which autogroup does not tell apart).
+    // SAFETY: the hook runs in the forked child before exec and makes only the setsid(2)
+    // system call, which is async-signal-safe, allocates nothing and takes no lock; it
+    // cannot fail in a fresh child (not a group leader), and if it did the child would
+    // merely stay in this session.
     unsafe {
         command.pre_exec(|| {
-            libc::setsid();
+            let _ = rustix::process::setsid();
             Ok(())
         })
     }
@@ -187,6 +189,8 @@ pub struct ProcessMemory {
     pub rss_kib: u64,
     pub pss_kib: u64,
     pub private_kib: u64,
+    /// Open file descriptors.
+    pub fds: u64,
 }
 
 impl ProcessMemory {
@@ -194,7 +198,8 @@ impl ProcessMemory {
     /// file (before Linux 4.14).
     pub fn of(pid: u32) -> Option<Self> {
         let text = std::fs::read_to_string(format!("/proc/{pid}/smaps_rollup")).ok()?;
-        Self::parse_smaps_rollup(&text)
+        let fds = std::fs::read_dir(format!("/proc/{pid}/fd")).map_or(0, |d| d.count() as u64);
+        Self::parse_smaps_rollup(&text).map(|m| Self { fds, ..m })
     }
 
     /// The totals of an smaps_rollup text; `None` without an `Rss:` line.
@@ -240,7 +245,8 @@ mod tests {
             ProcessMemory {
                 rss_kib: 12980,
                 pss_kib: 4566,
-                private_kib: 3500
+                private_kib: 3500,
+                fds: 0
             }
         );
         assert_eq!(ProcessMemory::parse_smaps_rollup("Pss: 10 kB\n"), None);

@@ -203,7 +203,7 @@ impl<'a> Lns<'a> {
             });
             let problem = SearchProblem {
                 grid: self.grid,
-                table: &self.table,
+                table: self.table.view(),
                 start: self.starts[robot],
                 goal: self.goals[robot],
                 distance: &self.distance[robot],
