@@ -173,8 +173,11 @@ proptest! {
         let given: Vec<usize> = (0..tasks.len()).collect();
         // A budget, so that instances without a solution (robots that must swap in a
         // corridor) end in milliseconds: LaCAM asks every 256 steps whether to go on (the
-        // guide paths once per robot), and 200 asks are far more than a solvable instance of
-        // this size needs.
+        // guide paths once per robot). Over 1.18 million runs of instances drawn like these
+        // (seeds 0-3, with and without guide paths), the most a solvable one needed was 143
+        // asks (robots sorting themselves in a dead end); before the search went back to its
+        // start now and then, 18 runs needed more than 200 (up to 667) and this test failed now
+        // and then.
         let mut asks = 0;
         let settings = LacamSettings { seed, guide, ..LacamSettings::default() };
         let (lacam, report) = lacam_solution(

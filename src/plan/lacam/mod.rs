@@ -207,4 +207,76 @@ mod tests {
         assert_eq!(solution, None);
         assert_eq!(report.end, LacamEnd::NoSolution, "{report:?}");
     }
+
+    /// The instance on which the property test `lacam_plans_pass_the_checker_and_exist_
+    /// whenever_prioritized_planning_solves_all` failed now and then: the goals of robots 2,
+    /// 3, 5 and 6 lie in the dead-end corridor at the bottom (its door is robot 2's goal),
+    /// robot 4 starts inside it and must get out. PIBT sends the robots in in the wrong order,
+    /// and the search circled among the same configurations for 45,000-57,000 of them before
+    /// going back to the start (`search::BACK_TO_START_ONE_IN`).
+    #[test]
+    fn a_dead_end_corridor_that_robots_must_enter_in_order_is_solved_in_one_short_attempt() {
+        let grid = test_grid(&[
+            "@...@.", "@...@.", "@@....", "......", "......", ".@..@.", "@.@@@.", "......",
+        ]);
+        let tasks = [
+            ((5, 4), (3, 0)),
+            ((2, 3), (5, 3)),
+            ((5, 1), (5, 7)),
+            ((5, 0), (0, 7)),
+            ((2, 7), (5, 2)),
+            ((0, 4), (4, 7)),
+            ((2, 4), (1, 6)),
+        ];
+        let index = |(x, y): (u32, u32)| grid.index(crate::map::Cell::new(x, y));
+        let robots: Vec<LacamRobot> = tasks
+            .iter()
+            .map(|&(start, goal)| LacamRobot {
+                start: index(start),
+                goal: index(goal),
+            })
+            .collect();
+        for seed in 0..4 {
+            for guide in [false, true] {
+                let settings = LacamSettings {
+                    seed,
+                    guide,
+                    patience: u64::MAX,
+                    max_attempts: Some(1),
+                    ..LacamSettings::default()
+                };
+                let (solution, report) = lacam(
+                    &grid,
+                    &robots,
+                    &mut DistanceCache::new(),
+                    &settings,
+                    &mut || true,
+                );
+                let context = format!("seed {seed}, guide {guide}: {report:?}");
+                assert_eq!(report.end, LacamEnd::Solved, "{context}");
+                assert!(report.generated <= 2_000, "{context}");
+                let steps = solution.expect("solved");
+                let goals: Vec<CellIndex> = robots.iter().map(|r| r.goal).collect();
+                assert_eq!(steps.last(), Some(&goals), "{context}");
+                let paths: Vec<Vec<crate::map::Cell>> = (0..robots.len())
+                    .map(|a| steps.iter().map(|c| grid.cell(c[a])).collect())
+                    .collect();
+                let tasks: Vec<crate::map::Task> = robots
+                    .iter()
+                    .map(|r| crate::map::Task {
+                        start: grid.cell(r.start),
+                        goal: grid.cell(r.goal),
+                    })
+                    .collect();
+                let violations = crate::plan::check_solution(
+                    &grid,
+                    &tasks,
+                    &paths,
+                    &vec![true; robots.len()],
+                    crate::plan::Separation::VertexEdge,
+                );
+                assert!(violations.is_empty(), "{context}: {violations:?}");
+            }
+        }
+    }
 }

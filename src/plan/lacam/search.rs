@@ -44,6 +44,26 @@ struct Constraint {
 /// The root constraint: no robot fixed. Every configuration starts its low-level tree with it.
 const ROOT_CONSTRAINT: u32 = 0;
 
+/// The node of the start configuration.
+const START: u32 = 0;
+
+/// When a successor is a configuration the search already holds, the search goes on from the
+/// start configuration instead of that one, one time in this many (LaCAM3's "random insert", at
+/// its default probability of 0.1). Without it, once PIBT cycles among a few configurations the
+/// depth-first search keeps taking the next constraint of those same nodes, and the constraint
+/// that breaks the cycle may lie thousands of visits deep in their low-level trees; a fresh
+/// attempt (see `super::lacam`) often runs into the same cycle, and a search that must first
+/// move robots away from their goals never looks like progress. Measured on the instance of the
+/// property test that failed now and then (7 robots, 6 x 8 map, a dead-end corridor they must
+/// enter in the right order; see the test in `super`), one attempt, seeds 0-3 with and without
+/// guide paths: 45,000-57,000 configurations for six of the eight, about 900 and 1,700 for the
+/// others; with it, 61-294. Over 1.18 million runs of instances drawn like the property test's,
+/// the most any run needed fell from 65,406 configurations to 19,706; room-32-32-4 with 341
+/// robots, seeds 0-9, stays solved (docs/BENCHMARKS-PLANNING.md). The search stays complete:
+/// every node keeps its low-level tree, and the start node, once exhausted, is only popped
+/// again.
+const BACK_TO_START_ONE_IN: usize = 10;
+
 pub(super) struct Search<'a> {
     grid: &'a Grid,
     robots: usize,
@@ -155,6 +175,8 @@ impl<'a> Search<'a> {
             self.generated += 1;
             successor.copy_from_slice(&self.pibt.next);
             match self.store.find(&successor) {
+                // Now and then go on from the start instead (see `BACK_TO_START_ONE_IN`).
+                Some(_) if self.rng.below(BACK_TO_START_ONE_IN) == 0 => stack.push(START),
                 Some(known) => stack.push(known),
                 None => {
                     let node = self.add_node(&successor, Some(top));
