@@ -173,23 +173,39 @@ proptest! {
         let given: Vec<usize> = (0..tasks.len()).collect();
         // A budget, so that instances without a solution (robots that must swap in a
         // corridor) end in milliseconds: LaCAM asks every 256 steps whether to go on (the
-        // guide paths once per robot). Over 1.18 million runs of instances drawn like these
-        // (seeds 0-3, with and without guide paths), the most a solvable one needed was 143
-        // asks (robots sorting themselves in a dead end); before the search went back to its
-        // start now and then, 18 runs needed more than 200 (up to 667) and this test failed now
-        // and then.
-        let mut asks = 0;
+        // guide paths once per robot).
         let settings = LacamSettings { seed, guide, ..LacamSettings::default() };
-        let (lacam, report) = lacam_solution(
-            &grid, &tasks, &given, &mut DistanceCache::new(), &settings,
-            &mut || { asks += 1; asks <= 200 },
-        );
+        let search = |budget: u32| {
+            let mut asks = 0;
+            lacam_solution(
+                &grid, &tasks, &given, &mut DistanceCache::new(), &settings,
+                &mut || { asks += 1; asks <= budget },
+            )
+        };
+        let (mut lacam, mut report) = search(200);
         prop_assert_eq!(lacam.is_some(), report.end == LacamEnd::Solved);
         let prioritized = run_ordered(
             &grid, &tasks, &PlanSettings { restarts: 2, ..PlanSettings::default() }, false,
         );
         if prioritized.solved.iter().all(|s| *s) {
-            prop_assert!(lacam.is_some(), "LaCAM is complete, and {:?} has a solution", tasks);
+            prop_assert!(
+                report.end != LacamEnd::NoSolution,
+                "LaCAM says {:?} has no solution, and it has one", tasks
+            );
+            // Complete is not quick: over 1.18 million runs of instances drawn like these,
+            // the most a solvable one needed was 143 asks, but a rare instance takes far more
+            // (the one recorded last in planner_properties.proptest-regressions: three robots
+            // whose goals fill a dead-end corridor reach it in the wrong order, and the two
+            // that park first must leave it again, 1,100-2,020 asks; LaCAM3 takes 330,000-
+            // 490,000 iterations and over 5 s on it). Such an instance gets a hundred times
+            // the budget.
+            if lacam.is_none() {
+                (lacam, report) = search(20_000);
+            }
+            prop_assert!(
+                lacam.is_some(),
+                "LaCAM is complete, and {:?} has a solution ({:?})", tasks, report
+            );
         }
         if let Some(solution) = lacam {
             let paths = cells_of(&grid, &solution.paths);
