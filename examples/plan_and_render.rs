@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use fleet::map::{self, Cell};
 use fleet::plan::{self, Instance, PlanSettings, Workspace};
 use fleet::render::{self, Scene};
-use fleet::solution::{SolutionFile, SolutionSource};
+use fleet::solution_file::{SolutionFile, SolutionSource};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<PathBuf> = std::env::args().skip(1).map(PathBuf::from).collect();

@@ -7,7 +7,8 @@
 //! # Layout
 //!
 //! - [`map`]: grids, MovingAI `.map`/`.scen` files, fleet's TOML scenarios, BFS distances.
-//! - [`plan`]: reservation table, SIPP, space-time A*, prioritized planning, the checker.
+//! - [`plan`]: reservation table, SIPP, space-time A*, prioritized planning, LaCAM, the
+//!   improvement step, the checker.
 //! - [`control`]: the body's parameters, differential-drive kinematics, the heading PID and
 //!   the waypoint tracker.
 //! - [`sim`]: the simulated world (bodies, walls, scripted obstacles), collisions, the trace.
@@ -18,7 +19,7 @@
 //! - [`runtime`]: the `fleet-robot` and `fleet-sim` process loops (agent and world on the bus).
 //! - [`supervise`]: `fleet up`'s supervisor: spawning, watching, the summary.
 //! - [`rogue`]: the attacks `fleet-rogue` makes on a run, to show that each is harmless.
-//! - [`solution`]: the solution file (JSON contract and Kei18's result.txt).
+//! - [`solution_file`]: the solution file (JSON contract and Kei18's result.txt).
 //! - [`trace`]: the run trace the simulator records and figures and replays read.
 //! - [`render`]: map and space-time figures (SVG, PNG) and the self-contained HTML replay.
 //! - [`cli`]: the `fleet` subcommands, each a function from parsed arguments to an exit code.
@@ -26,7 +27,7 @@
 //!
 //! Layers only import downward, from the top:
 //! `cli` → `supervise` → `rogue` → `runtime` → `robot` → `bus` → `schedule` → `protocol` →
-//! `render` → `solution` → `sim` → `trace` → `control` → `plan` → `map` → `control::params`
+//! `render` → `solution_file` → `sim` → `trace` → `control` → `plan` → `map` → `control::params`
 //! and `output`.
 //! A module may use any below it and none above; [`control::BodyParams`] and
 //! [`control::ControllerGains`] sit at the bottom because a scenario (in `map`) carries them,
@@ -45,7 +46,7 @@ pub mod rogue;
 pub mod runtime;
 pub mod schedule;
 pub mod sim;
-pub mod solution;
+pub mod solution_file;
 pub mod supervise;
 pub mod trace;
 

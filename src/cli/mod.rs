@@ -87,6 +87,38 @@ pub enum CliError {
     /// `fleet up`'s run could not be started or carried out (its own exit code).
     #[error(transparent)]
     Run(#[from] RuntimeError),
+    /// A `fleet bench --lacam3-results` file that does not parse (exit 2).
+    #[error("{}:{line}: not a fleet bench results file: {source}", path.display())]
+    NotBenchResults {
+        path: PathBuf,
+        line: usize,
+        source: serde_json::Error,
+    },
+    /// A `fleet bench --lacam3-results` file without an instance of the suite (exit 2).
+    #[error("{}: no LaCAM3 figures for {map} with {agents} robots", path.display())]
+    NoBaselineFigures {
+        path: PathBuf,
+        map: String,
+        agents: usize,
+    },
+    /// The baseline planner `fleet bench` runs could not be started (exit 1).
+    #[error("{}: cannot run LaCAM3: {source}", bin.display())]
+    BaselineNotStarted {
+        bin: PathBuf,
+        source: std::io::Error,
+    },
+    /// The baseline planner ran and failed (exit 1).
+    #[error("{}: LaCAM3 failed on {map} with {agents} robots ({status})", bin.display())]
+    BaselineFailed {
+        bin: PathBuf,
+        map: String,
+        agents: usize,
+        status: std::process::ExitStatus,
+    },
+    /// The baseline planner's result file cannot be read or makes no sense (exit 1: the
+    /// baseline misbehaved, not the user's input).
+    #[error("{}: LaCAM3's result: {reason}", path.display())]
+    BadBaselineResult { path: PathBuf, reason: String },
 }
 
 impl CliError {
@@ -101,9 +133,15 @@ impl CliError {
             | CliError::NotASolution { .. }
             | CliError::NeitherSolutionNorTrace { .. }
             | CliError::TraceTrailingBytes { .. }
-            | CliError::NoMap { .. } => EXIT_BAD_INPUT,
+            | CliError::NoMap { .. }
+            | CliError::NotBenchResults { .. }
+            | CliError::NoBaselineFigures { .. } => EXIT_BAD_INPUT,
             CliError::Render { source, .. } if source.is_bad_input() => EXIT_BAD_INPUT,
-            CliError::Render { .. } | CliError::Write { .. } => EXIT_FAILURE,
+            CliError::Render { .. }
+            | CliError::Write { .. }
+            | CliError::BaselineNotStarted { .. }
+            | CliError::BaselineFailed { .. }
+            | CliError::BadBaselineResult { .. } => EXIT_FAILURE,
             CliError::Run(e) => e.exit_code(),
         }
     }

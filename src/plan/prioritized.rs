@@ -10,36 +10,13 @@
 //! static obstacle instead. Every returned solution is therefore collision-free including its
 //! unsolved robots, which is what the checker verifies.
 
-use crate::map::{CellIndex, Grid, Task};
+use crate::map::{CellIndex, Grid};
 
 use super::rng::SplitMix64;
 use super::{
-    search, PlanSettings, ReservationTable, SearchOutcome, SearchProblem, Separation, TableView,
-    Workspace,
+    search, Instance, PlanSettings, ReservationTable, SearchOutcome, SearchProblem, Separation,
+    Solution, TableView, Workspace,
 };
-
-/// A planning problem: the map, the robots' tasks, and what else moves or stands in the way.
-#[derive(Debug, Clone, Copy)]
-pub struct Instance<'a> {
-    pub grid: &'a Grid,
-    pub tasks: &'a [Task],
-    /// Scripted moving obstacles, one cell per step; each stays on its last cell for ever.
-    /// They come before every robot in priority.
-    pub obstacles: &'a [Vec<CellIndex>],
-    /// Cells blocked at every step besides walls, such as the bodies of dead robots.
-    pub frozen: &'a [CellIndex],
-}
-
-impl<'a> Instance<'a> {
-    pub fn new(grid: &'a Grid, tasks: &'a [Task]) -> Self {
-        Self {
-            grid,
-            tasks,
-            obstacles: &[],
-            frozen: &[],
-        }
-    }
-}
 
 /// The result of planning one priority order.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -56,6 +33,25 @@ pub struct OrderOutcome {
 impl OrderOutcome {
     pub fn solved_count(&self) -> usize {
         self.paths.iter().filter(|p| p.is_some()).count()
+    }
+
+    /// The plan as a [`Solution`]: robots without a path stand on their start. One order
+    /// tried, this order's expansions.
+    pub fn into_solution(self, instance: &Instance) -> Solution {
+        let solved = self.paths.iter().map(Option::is_some).collect();
+        let paths = self
+            .paths
+            .into_iter()
+            .enumerate()
+            .map(|(a, p)| p.unwrap_or_else(|| vec![instance.grid.index(instance.tasks[a].start)]))
+            .collect();
+        Solution {
+            paths,
+            solved,
+            order: self.order,
+            expansions: self.expansions,
+            orders_tried: 1,
+        }
     }
 
     /// Sum of the solved robots' arrival steps.
@@ -140,40 +136,6 @@ pub fn reserve_outcome(
     }
 }
 
-/// A priority order for prioritized planning that plans last the robots whose goals lie in
-/// the way of others: robots are sorted by how many robots' shortest paths (one per robot, to
-/// its own goal) cross their goal cell, fewest first, ties in `given` order. A robot that
-/// has arrived blocks its goal for every robot planned after it, so a goal that nobody needs
-/// to cross is harmless early and one in a busy corridor is best taken last; in the
-/// benchmarks this removes most first-round failures (random-32-32-10, 400 robots: 44 robots
-/// without a path in the given order, 9 in this one).
-pub fn goal_traffic_order(
-    grid: &Grid,
-    tasks: &[Task],
-    given: &[usize],
-    distances: &mut crate::map::DistanceCache,
-) -> Vec<usize> {
-    let mut traffic = vec![0u32; grid.len()];
-    for task in tasks {
-        let to_goal = distances.get(grid, grid.index(task.goal));
-        let mut cell = grid.index(task.start);
-        if to_goal.get(cell) == crate::map::UNREACHABLE {
-            continue;
-        }
-        while to_goal.get(cell) > 0 {
-            traffic[cell as usize] += 1;
-            let Some(next) = grid.neighbours(cell).min_by_key(|&n| to_goal.get(n)) else {
-                break;
-            };
-            cell = next;
-        }
-    }
-    let mut order = given.to_vec();
-    // A stable sort keeps the given order among equals.
-    order.sort_by_key(|&a| traffic[grid.index(tasks[a].goal) as usize]);
-    order
-}
-
 /// The RPP rule's forbidden cells for `robot`: the starts of the robots below it in `order`
 /// in the round's order that are not stuck. `None` when the rule is off.
 pub fn rpp_avoid(
@@ -212,6 +174,7 @@ pub fn plan_robot<'t>(
         goal: grid.index(task.goal),
         distance: &distance,
         avoid,
+        arrival_limit: None,
     };
     let mut outcome = search(settings.planner, &problem, workspace);
     if outcome.path.is_none() && avoid.is_some() {
@@ -317,6 +280,20 @@ pub fn plan_in_order(
     settings: &PlanSettings,
     workspace: &mut Workspace,
 ) -> OrderOutcome {
+    plan_in_order_unless(instance, order, settings, workspace, usize::MAX)
+        .expect("no failure limit")
+}
+
+/// [`plan_in_order`], but `None` as soon as more than `max_failed` robots of a round are
+/// without a path (stuck ones included): for a caller that has a better method for instances
+/// where prioritized planning fails, and wants to know without paying for the repair rounds.
+pub fn plan_in_order_unless(
+    instance: &Instance,
+    order: &[usize],
+    settings: &PlanSettings,
+    workspace: &mut Workspace,
+    max_failed: usize,
+) -> Option<OrderOutcome> {
     let n = instance.tasks.len();
     let mut round = Round::first(order, n);
     let mut paths: Vec<Option<Vec<CellIndex>>> = vec![None; n];
@@ -335,6 +312,8 @@ pub fn plan_in_order(
         for &a in rest {
             previous[a] = paths[a].take();
         }
+        let mut failed = round.stuck.iter().filter(|s| **s).count()
+            + kept.iter().filter(|&&a| paths[a].is_none()).count();
         for &a in rest.iter().filter(|&&a| !round.stuck[a]) {
             let avoid = rpp_avoid(instance, settings, &round, a);
             let outcome = replan_robot(
@@ -348,6 +327,10 @@ pub fn plan_in_order(
             );
             expansions += outcome.expansions;
             reserve_outcome(&mut table, instance, a, outcome.path.as_deref());
+            failed += usize::from(outcome.path.is_none());
+            if failed > max_failed {
+                return None;
+            }
             paths[a] = outcome.path;
         }
         tracing::debug!(
@@ -360,12 +343,12 @@ pub fn plan_in_order(
         match next_round(instance, settings, &round, &paths) {
             Some(next) => round = next,
             None => {
-                return OrderOutcome {
+                return Some(OrderOutcome {
                     paths,
                     order: round.order,
                     expansions,
                     rounds,
-                }
+                })
             }
         }
     }
@@ -385,55 +368,6 @@ fn touches(
             let near = |c: CellIndex| grid.cell(c).manhattan(cell) < 2;
             path.iter().skip(1).any(|&c| near(c)) || path.last().is_some_and(|&c| near(c))
         }
-    }
-}
-
-/// A prioritized plan for every robot.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Solution {
-    /// Per robot (task order): one cell per step from step 0 to its final arrival; an
-    /// unsolved robot's path is its start cell alone.
-    pub paths: Vec<Vec<CellIndex>>,
-    pub solved: Vec<bool>,
-    /// The priority order that produced it, highest first.
-    pub order: Vec<usize>,
-    /// States expanded by every search of every order tried.
-    pub expansions: u64,
-    /// Priority orders planned, the given one included.
-    pub orders_tried: u32,
-}
-
-impl Solution {
-    pub fn solved_count(&self) -> usize {
-        self.solved.iter().filter(|s| **s).count()
-    }
-
-    /// Robots (0-based, task order) without a path.
-    pub fn unsolved(&self) -> Vec<usize> {
-        (0..self.solved.len())
-            .filter(|&a| !self.solved[a])
-            .collect()
-    }
-
-    /// Sum over solved robots of the step of their final arrival.
-    pub fn soc(&self) -> u64 {
-        self.paths
-            .iter()
-            .zip(&self.solved)
-            .filter(|(_, s)| **s)
-            .map(|(p, _)| (p.len() - 1) as u64)
-            .sum()
-    }
-
-    /// The latest final arrival of a solved robot.
-    pub fn makespan(&self) -> u64 {
-        self.paths
-            .iter()
-            .zip(&self.solved)
-            .filter(|(_, s)| **s)
-            .map(|(p, _)| (p.len() - 1) as u64)
-            .max()
-            .unwrap_or(0)
     }
 }
 
@@ -472,26 +406,17 @@ pub fn plan(
             best = outcome;
         }
     }
-    let solved = best.paths.iter().map(Option::is_some).collect();
-    let paths = best
-        .paths
-        .into_iter()
-        .enumerate()
-        .map(|(a, p)| p.unwrap_or_else(|| vec![instance.grid.index(instance.tasks[a].start)]))
-        .collect();
     Solution {
-        paths,
-        solved,
-        order: best.order,
         expansions,
         orders_tried,
+        ..best.into_solution(instance)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::Cell;
+    use crate::map::{Cell, Task};
 
     fn grid(rows: &[&str]) -> Grid {
         crate::map::test_grid(rows)
@@ -525,24 +450,6 @@ mod tests {
         );
         assert!(out.paths[0].is_none());
         assert_eq!(out.paths[1].as_ref().map(|p| p.len() - 1), Some(16));
-    }
-
-    #[test]
-    fn busy_goals_are_planned_last() {
-        let g = grid(&["....."]);
-        // Robot 1's goal (2, 0) lies on robot 2's way from (1, 0) to (4, 0).
-        let tasks = [task((0, 0), (2, 0)), task((1, 0), (4, 0))];
-        let mut distances = crate::map::DistanceCache::new();
-        assert_eq!(
-            goal_traffic_order(&g, &tasks, &[0, 1], &mut distances),
-            [1, 0]
-        );
-        // Equal traffic keeps the given order.
-        let apart = [task((0, 0), (1, 0)), task((4, 0), (3, 0))];
-        assert_eq!(
-            goal_traffic_order(&g, &apart, &[1, 0], &mut distances),
-            [1, 0]
-        );
     }
 
     #[test]

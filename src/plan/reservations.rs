@@ -349,6 +349,36 @@ pub fn reserve_path_in<S: TableStore + ?Sized>(
     Ok(())
 }
 
+/// Takes back what [`reserve_path_in`] reserved for `path`, so that its robot can be planned
+/// again (the improvement step re-plans a few robots of a plan).
+///
+/// Vertex-edge separation only, and the caller guarantees that `path` was reserved and that
+/// no other reservation shares one of its (cell, step) pairs or moves, which holds for the
+/// paths of one collision-free plan: in that separation every reservation of a path is its
+/// own, so freeing exactly its steps restores the table that never had it. (Seed
+/// separation's reservations overlap, and would need counting.) The table's `settled_from`
+/// stays where it was: a later step than needed is still correct. A freed step between two
+/// reserved ones needs an interval more; on [`TableFull`] the table holds part of the change.
+pub fn unreserve_path_in<S: TableStore + ?Sized>(
+    store: &mut S,
+    path: &[CellIndex],
+) -> Result<(), TableFull> {
+    let Some((&last, _)) = path.split_last() else {
+        return Ok(());
+    };
+    let meta = *store.parts().meta;
+    debug_assert_eq!(meta.separation(), Separation::VertexEdge);
+    for (t, pair) in path.windows(2).enumerate() {
+        let (from, to) = (pair[0], pair[1]);
+        unblock_at(store, from, t as u32)?;
+        if from != to {
+            let move_ = departure(direction(meta.width, from, to), t as u32);
+            remove_departure(store.parts(), from, move_);
+        }
+    }
+    unblock_from(store, last, (path.len() - 1) as u32)
+}
+
 /// Reserves a cell at every step in `store`: a robot that does not move, or a frozen body.
 /// Never needs room in the arenas.
 pub fn reserve_static_in<S: TableStore + ?Sized>(store: &mut S, free: &[bool], cell: CellIndex) {
@@ -477,6 +507,94 @@ fn block_from(p: TableParts<'_>, cell: CellIndex, t: u32) {
         _ => i,
     };
     slot.interval_len = len_word(kept, word >> LEN_BITS);
+}
+
+/// Gives step `t` back to a cell's safe intervals: the inverse of [`block_at`] when `t` was
+/// blocked by that call alone.
+fn unblock_at<S: TableStore + ?Sized>(
+    store: &mut S,
+    cell: CellIndex,
+    t: u32,
+) -> Result<(), TableFull> {
+    let p = store.parts();
+    let Some(slot) = p.slots.get_mut(cell as usize) else {
+        return Ok(());
+    };
+    let word = slot.interval_len;
+    let list = run_mut(&mut slot.intervals, p.intervals, word, slot.interval_at);
+    let len = list_len(word).min(list.len());
+    let i = list[..len].partition_point(|iv| iv.end < t);
+    if list[..len].get(i).is_some_and(|iv| iv.start <= t) {
+        return Ok(()); // already free
+    }
+    let joins_before = i > 0 && t > 0 && list[i - 1].end == t - 1;
+    let joins_after = list[..len].get(i).is_some_and(|iv| iv.start == t + 1);
+    match (joins_before, joins_after) {
+        (true, true) => {
+            list[i - 1].end = list[i].end;
+            list.copy_within(i + 1..len, i);
+            slot.interval_len = len_word(len - 1, word >> LEN_BITS);
+        }
+        (true, false) => list[i - 1].end = t,
+        (false, true) => list[i].start = t,
+        (false, false) if len < list.len() => {
+            list.copy_within(i..len, i + 1);
+            list[i] = Interval { start: t, end: t };
+            slot.interval_len = len_word(len + 1, word >> LEN_BITS);
+        }
+        (false, false) => {
+            // No room for the new interval: move the list to a larger run and free it there.
+            grow_intervals(store, cell, len + 1)?;
+            return unblock_at(store, cell, t);
+        }
+    }
+    Ok(())
+}
+
+/// Gives every step from `t` on back to a cell's safe intervals: the inverse of blocking the
+/// cell from `t` on for a robot parked there, which nobody else may use after it.
+fn unblock_from<S: TableStore + ?Sized>(
+    store: &mut S,
+    cell: CellIndex,
+    t: u32,
+) -> Result<(), TableFull> {
+    let p = store.parts();
+    let Some(slot) = p.slots.get_mut(cell as usize) else {
+        return Ok(());
+    };
+    let word = slot.interval_len;
+    let list = run_mut(&mut slot.intervals, p.intervals, word, slot.interval_at);
+    let len = list_len(word).min(list.len());
+    match list[..len].last().copied() {
+        Some(iv) if iv.is_unbounded() => {} // already free
+        Some(iv) if t > 0 && iv.end >= t - 1 => list[len - 1].end = FOREVER,
+        _ if len < list.len() => {
+            list[len] = Interval {
+                start: t,
+                end: FOREVER,
+            };
+            slot.interval_len = len_word(len + 1, word >> LEN_BITS);
+        }
+        _ => {
+            grow_intervals(store, cell, len + 1)?;
+            return unblock_from(store, cell, t);
+        }
+    }
+    Ok(())
+}
+
+/// Takes a reserved move out of the moves that leave `cell` (their order does not matter).
+fn remove_departure(p: TableParts<'_>, cell: CellIndex, move_: u32) {
+    let Some(slot) = p.slots.get_mut(cell as usize) else {
+        return;
+    };
+    let word = slot.departure_len;
+    let list = run_mut(&mut slot.departures, p.departures, word, slot.departure_at);
+    let len = list_len(word).min(list.len());
+    if let Some(i) = list[..len].iter().position(|&d| d == move_) {
+        list.swap(i, len - 1);
+        slot.departure_len = len_word(len - 1, word >> LEN_BITS);
+    }
 }
 
 /// The capacity a list that must hold `len` entries moves to.
@@ -678,6 +796,14 @@ impl ReservationTable {
         reserve_static_in(self, &free, cell);
         self.free = free;
     }
+
+    /// Takes back a path reserved with [`ReservationTable::reserve_path`]; see
+    /// [`unreserve_path_in`] for what the caller guarantees (vertex-edge separation, a path
+    /// of a collision-free plan).
+    pub fn unreserve_path(&mut self, path: &[CellIndex]) {
+        // A heap table grows its arenas: it is never full.
+        let _ = unreserve_path_in(self, path);
+    }
 }
 
 impl<'a> From<&'a ReservationTable> for TableView<'a> {
@@ -692,6 +818,105 @@ mod tests {
 
     fn line(n: u32) -> Grid {
         Grid::from_free(n, 1, vec![true; n as usize])
+    }
+
+    #[test]
+    fn unreserving_a_path_restores_the_table_without_it() {
+        // 3 wide, 4 high; the three other robots never meet the removed one.
+        let grid = Grid::from_free(3, 4, vec![true; 12]);
+        let others = [vec![0, 1, 2, 5], vec![8, 8, 7, 6, 3], vec![10]];
+        let removed = vec![3, 4, 4, 1, 0];
+        // Different orders of reserving, and the removed path in the middle.
+        let mut with = ReservationTable::new(&grid, Separation::VertexEdge);
+        let mut without = ReservationTable::new(&grid, Separation::VertexEdge);
+        with.reserve_path(&others[0]);
+        with.reserve_path(&removed);
+        with.reserve_path(&others[1]);
+        for p in others.iter().rev() {
+            without.reserve_path(p);
+        }
+        with.reserve_path(&others[2]);
+        with.unreserve_path(&removed);
+        let same = |a: &ReservationTable, b: &ReservationTable| {
+            for cell in 0..12 {
+                assert_eq!(a.intervals(cell), b.intervals(cell), "cell {cell}");
+                for to in grid.neighbours(cell) {
+                    for t in 0..8 {
+                        assert_eq!(
+                            a.is_swap_blocked(to, cell, t),
+                            b.is_swap_blocked(to, cell, t),
+                            "move {to} -> {cell} at step {t}"
+                        );
+                    }
+                }
+            }
+        };
+        same(&with, &without);
+        assert_eq!(with.intervals(4), &[ALWAYS_FREE]);
+        // The removed robot parked on cell 0, which robot 1 left at step 1: that step
+        // stays reserved.
+        assert_eq!(
+            with.intervals(0),
+            &[Interval {
+                start: 1,
+                end: FOREVER
+            }]
+        );
+        // A robot standing still (a path of one cell) is taken back too.
+        with.unreserve_path(&others[2]);
+        assert_eq!(with.intervals(10), &[ALWAYS_FREE]);
+    }
+
+    #[test]
+    fn unreserving_lists_that_spilled_to_the_arenas_restores_them() {
+        // Two rows, 0 1 2 over 3 4 5. Six robots wait on 0, cross 1 at steps 0, 3, .., 15
+        // and park on 2 (they overlap each other, which the table does not mind); the
+        // removed robot waits on 4 and steps up into 1 and back at steps 1, 4, .., 13, so
+        // cell 1's intervals and moves both spill past the four a slot holds.
+        let grid = Grid::from_free(3, 2, vec![true; 6]);
+        let others: Vec<Vec<CellIndex>> = (0..6)
+            .map(|k| {
+                let mut p = vec![0; 3 * k];
+                p.extend([1, 2]);
+                p
+            })
+            .collect();
+        let mut removed = vec![4];
+        for _ in 0..5 {
+            removed.extend([1, 4, 4]);
+        }
+        let mut with = ReservationTable::new(&grid, Separation::VertexEdge);
+        let mut without = ReservationTable::new(&grid, Separation::VertexEdge);
+        for p in &others {
+            with.reserve_path(p);
+            without.reserve_path(p);
+            if p.len() == 5 {
+                with.reserve_path(&removed);
+            }
+        }
+        assert!(with.intervals(1).len() > INLINE, "{:?}", with.intervals(1));
+        with.unreserve_path(&removed);
+        for cell in [1, 4] {
+            assert_eq!(with.intervals(cell), without.intervals(cell), "cell {cell}");
+            for to in grid.neighbours(cell) {
+                for t in 0..20 {
+                    assert_eq!(
+                        with.is_swap_blocked(to, cell, t),
+                        without.is_swap_blocked(to, cell, t),
+                        "move {to} -> {cell} at step {t}"
+                    );
+                    assert_eq!(
+                        with.is_swap_blocked(cell, to, t),
+                        without.is_swap_blocked(cell, to, t),
+                        "move {cell} -> {to} at step {t}"
+                    );
+                }
+            }
+        }
+        // And back in: the same as reserving it once.
+        with.reserve_path(&removed);
+        without.reserve_path(&removed);
+        assert_eq!(with.intervals(1), without.intervals(1));
     }
 
     #[test]

@@ -11,6 +11,7 @@
 
 use crate::map::{CellIndex, UNREACHABLE};
 
+use super::bucket_queue::BucketQueue;
 use super::{SearchOutcome, SearchProblem};
 
 struct Node {
@@ -40,86 +41,6 @@ pub struct SippScratch {
     deadline_queue: Vec<CellIndex>,
     deadline_buckets: Vec<Vec<CellIndex>>,
     open: BucketQueue,
-}
-
-/// The open list, ordered by f, then h, then first pushed — the order a binary heap on
-/// `(f, h, node)` would give, without its logarithmic pops (which were a fifth of the search's
-/// time). f never decreases during a search (the heuristic is consistent), so entries wait in
-/// one bucket per f value; the bucket of the current f is spread into one FIFO per h, and a
-/// cursor walks up from the smallest h.
-#[derive(Debug, Default)]
-struct BucketQueue {
-    /// `later[i]` holds the entries with f = `base + i` as (h, node), in push order.
-    later: Vec<Vec<(u32, u32)>>,
-    base: u32,
-    current: usize,
-    /// The current f's entries by h: nodes in push order, and how many were taken.
-    by_h: Vec<(Vec<u32>, usize)>,
-    lowest_h: usize,
-    waiting: usize,
-}
-
-impl BucketQueue {
-    fn reset(&mut self, base: u32) {
-        self.later.iter_mut().for_each(Vec::clear);
-        for (nodes, taken) in &mut self.by_h {
-            nodes.clear();
-            *taken = 0;
-        }
-        self.base = base;
-        self.current = 0;
-        self.lowest_h = usize::MAX;
-        self.waiting = 0;
-    }
-
-    #[inline]
-    fn push(&mut self, f: u32, h: u32, node: u32) {
-        let i = (f - self.base) as usize;
-        if i == self.current {
-            self.push_current(h as usize, node);
-        } else {
-            if i >= self.later.len() {
-                self.later.resize_with(i + 1, Vec::new);
-            }
-            self.later[i].push((h, node));
-        }
-    }
-
-    #[inline]
-    fn push_current(&mut self, h: usize, node: u32) {
-        if h >= self.by_h.len() {
-            self.by_h.resize_with(h + 1, Default::default);
-        }
-        self.by_h[h].0.push(node);
-        self.lowest_h = self.lowest_h.min(h);
-        self.waiting += 1;
-    }
-
-    #[inline]
-    fn pop(&mut self) -> Option<u32> {
-        while self.waiting == 0 {
-            self.current += 1;
-            self.lowest_h = usize::MAX;
-            let mut bucket = std::mem::take(self.later.get_mut(self.current)?);
-            for &(h, node) in &bucket {
-                self.push_current(h as usize, node);
-            }
-            // Hand the allocation back for the next search.
-            bucket.clear();
-            self.later[self.current] = bucket;
-        }
-        loop {
-            let (nodes, taken) = &mut self.by_h[self.lowest_h];
-            if let Some(&node) = nodes.get(*taken) {
-                *taken += 1;
-                self.waiting -= 1;
-                return Some(node);
-            }
-            nodes.clear();
-            *taken = 0;
-            self.lowest_h += 1;
-        }
-    }
 }
 
 /// A deadline that nothing closes.
@@ -257,7 +178,9 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
         goal,
         distance,
         avoid,
+        arrival_limit,
     } = *problem;
+    let limit = arrival_limit.unwrap_or(u32::MAX);
     let mut expansions = 0u64;
     let blocked = |c: CellIndex| avoid.is_some_and(|a| a[c as usize]);
     let h_start = distance.get(start);
@@ -292,6 +215,10 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
     // Ordered by f, then nearer the goal (smaller h: where f = t + h that is the deeper
     // node, and on the plateau below `goal_ready` it leads towards the goal).
     let f_of = |t: u32, h: u32| t.saturating_add(h).max(goal_ready);
+    // f bounds the final arrival from below, so a state above the limit leads nowhere useful.
+    if f_of(0, h_start) > limit {
+        return SearchOutcome::none(expansions);
+    }
     let mut open = std::mem::take(&mut scratch.open);
     open.reset(f_of(0, h_start));
     open.push(f_of(0, h_start), h_start, 0);
@@ -357,6 +284,10 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
                 if deadlines && t as i64 > scratch.deadline[next as usize] {
                     continue;
                 }
+                let f = f_of(t, h);
+                if f > limit {
+                    continue;
+                }
                 let slot = scratch.slot(next, j, list.len());
                 if *slot <= t {
                     continue;
@@ -368,7 +299,7 @@ pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOu
                     arrival: t,
                     parent: index,
                 });
-                open.push(f_of(t, h), h, (nodes.len() - 1) as u32);
+                open.push(f, h, (nodes.len() - 1) as u32);
             }
         }
     };
