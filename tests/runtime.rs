@@ -32,10 +32,14 @@ fn one_line_exit_2(out: &std::process::Output, what: &str) {
 
 /// Runs `config` at a high speed; returns the exit code and the summary.
 fn run_config(test: &str, config: &str, extra: &[&str]) -> (i32, serde_json::Value, Run) {
-    let mut run = Run::new(test);
+    run_config_as(Run::new(test), &repo(config), extra)
+}
+
+/// Runs `config` at a high speed as `run`, with its summary and trace in the run's folder;
+/// returns the exit code and the summary.
+fn run_config_as(mut run: Run, config: &Path, extra: &[&str]) -> (i32, serde_json::Value, Run) {
     let summary = run.file("summary.json");
     let trace = run.file("run.trace");
-    let config = repo(config);
     let mut args = vec![
         config.to_str().unwrap(),
         "--speed",
@@ -210,34 +214,14 @@ fn first_robots_of(run: &Run, config: &str, robots: usize) -> PathBuf {
 }
 
 /// Runs `config` with `--timings` as `run`; returns the summary and the timings.
-fn timed_run(mut run: Run, config: &Path) -> (serde_json::Value, serde_json::Value, Run) {
-    let summary = run.file("summary.json");
+fn timed_run(run: Run, config: &Path) -> (serde_json::Value, serde_json::Value, Run) {
     let timings = run.file("timings.json");
-    run.start(
-        &[
-            config.to_str().unwrap(),
-            "--speed",
-            "25",
-            "--summary",
-            summary.to_str().unwrap(),
-            "--timings",
-            timings.to_str().unwrap(),
-        ],
-        &[],
-    );
-    let code = run.wait().code().unwrap_or(-1);
-    assert!(
-        timings.exists(),
-        "no timings; exit {code}; stderr:\n{}",
-        run.log()
-    );
-    let t: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&timings).unwrap()).unwrap();
-    let s = run.summary();
+    let (code, s, run) = run_config_as(run, config, &["--timings", timings.to_str().unwrap()]);
     assert_eq!(s["collisions"], 0, "{}", contacts(&run));
     assert_eq!(code, 0, "{s}");
-    assert_eq!(run.shm_files(), 0, "fleet up left shared memory behind");
-    (s, t, run)
+    let text = std::fs::read_to_string(&timings)
+        .unwrap_or_else(|e| panic!("no timings ({e}); log:\n{}", run.log()));
+    (s, serde_json::from_str(&text).unwrap(), run)
 }
 
 /// DESIGN.md (bus): a robot process's ports and connections do not grow with the fleet.

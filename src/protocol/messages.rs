@@ -214,6 +214,17 @@ pub struct WorldHeader {
     pub schedule_final: u32,
     /// The newest schedule's version (see [`super::ScheduleHeader::version`]).
     pub schedule_version: u64,
+    /// When the simulator published this sample: nanoseconds since the Unix epoch (the
+    /// machine's real-time clock), for tools that time a run from its samples, which they
+    /// may read well after they were published.
+    pub published_unix_ns: u64,
+}
+
+/// Now on the machine's real-time clock, nanoseconds since the Unix epoch (0 before it).
+pub fn unix_now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
 }
 
 impl WorldHeader {

@@ -33,8 +33,8 @@ use crate::map::Grid;
 
 pub use admission::RunSecret;
 pub use messages::{
-    every_body_driven, PathFlags, PathHeader, Phase, ReportFlags, RobotFlags, RobotReport,
-    RobotState, Stamp, WireCell, WorldFlags, WorldHeader,
+    every_body_driven, unix_now_ns, PathFlags, PathHeader, Phase, ReportFlags, RobotFlags,
+    RobotReport, RobotState, Stamp, WireCell, WorldFlags, WorldHeader,
 };
 pub use schedule::{
     DirectoryEntry, EntryFlags, LayoutError, SampleMark, ScheduleBlock, ScheduleFlags,

@@ -1002,6 +1002,7 @@ impl<'b> Simulator<'b> {
             flags: flags.bits(),
             collisions: self.world.collisions() as u32,
             generation: self.generation,
+            published_unix_ns: crate::protocol::unix_now_ns(),
             ..self.header
         };
         if !self.world_out.offer_slice(self.header, &self.states)? {

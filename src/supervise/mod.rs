@@ -165,10 +165,11 @@ struct Watch {
     run_over: bool,
     /// The simulator's world publisher (the first heard).
     sim: Option<u32>,
-    /// The first world sample that named a driver for every body.
-    all_connected: Option<Instant>,
+    /// When the first world sample that named a driver for every body was published (ns
+    /// since the Unix epoch).
+    all_connected: Option<u64>,
     /// The first world sample that said the plan of generation 0 was final.
-    planned: Option<Instant>,
+    planned: Option<u64>,
     /// What the newest world sample showed, for a summary without the simulator's result
     /// (a run cut short): collisions so far, the least clearance, the bodies on their goals.
     seen: summary::Seen,
@@ -210,10 +211,10 @@ impl Watch {
                 *slot = r.phase().filter(|_| r.owner != 0 || r.is_lost());
             }
             if every_body_driven(robots) {
-                self.all_connected.get_or_insert_with(Instant::now);
+                self.all_connected.get_or_insert(h.published_unix_ns);
             }
             if h.generation == 0 && h.schedule_final != 0 {
-                self.planned.get_or_insert_with(Instant::now);
+                self.planned.get_or_insert(h.published_unix_ns);
             }
             self.seen.collisions = h.collisions as usize;
             self.seen.min_clearance_m = (h.min_clearance_m >= 0.0).then_some(h.min_clearance_m);
@@ -259,6 +260,7 @@ pub fn up(
     let mut children = Children::default();
     children.spawn("fleet-sim", &mut launcher.simulator())?;
     let spawned = Instant::now();
+    let spawned_unix_ns = crate::protocol::unix_now_ns();
     for robot in &scenario.robots {
         children.spawn(&robot_name(robot.id), &mut launcher.robot(robot.id))?;
     }
@@ -287,6 +289,7 @@ pub fn up(
         announced,
         started,
         spawned,
+        spawned_unix_ns,
         memory: MemoryWatch::new(options.gate),
         timings: Timings {
             robots: n,
@@ -413,6 +416,8 @@ struct Supervision<'a> {
     started: Instant,
     /// The first robot's spawn.
     spawned: Instant,
+    /// The same on the real-time clock, which world samples are stamped with.
+    spawned_unix_ns: u64,
     memory: MemoryWatch,
     timings: Timings,
     robots_measured: bool,
@@ -569,14 +574,12 @@ impl Supervision<'_> {
         }
         let t = &mut self.timings;
         t.memory_drop_mb = self.memory.drop_mb();
+        // Timed by the samples' own stamps: the supervisor may drain a sample long after it
+        // was published (a sample without news for the robots wakes nobody).
         if let Some(connected) = self.watch.all_connected {
-            t.all_connected_ms = connected
-                .saturating_duration_since(self.spawned)
-                .as_secs_f64()
-                * 1e3;
+            t.all_connected_ms = connected.saturating_sub(self.spawned_unix_ns) as f64 / 1e6;
             if let Some(planned) = self.watch.planned {
-                t.connected_to_last_path_ms =
-                    planned.saturating_duration_since(connected).as_secs_f64() * 1e3;
+                t.connected_to_last_path_ms = planned.saturating_sub(connected) as f64 / 1e6;
             }
         }
         // The robots leave by themselves once the simulator says the run is over, or once
