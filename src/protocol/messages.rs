@@ -218,6 +218,9 @@ pub struct WorldHeader {
     /// machine's real-time clock), for tools that time a run from its samples, which they
     /// may read well after they were published.
     pub published_unix_ns: u64,
+    /// When every robot had joined and the first turn of the run was rung (ns since the Unix
+    /// epoch; 0 before): where the planning pipeline begins.
+    pub planning_began_unix_ns: u64,
 }
 
 /// Now on the machine's real-time clock, nanoseconds since the Unix epoch (0 before it).

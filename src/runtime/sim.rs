@@ -785,6 +785,8 @@ impl<'b> Simulator<'b> {
                 "every robot has joined; planning starts"
             );
             let advance = self.host.start();
+            self.header.planning_began_unix_ns = crate::protocol::unix_now_ns();
+            self.news_pending = true;
             self.after(advance);
             self.schedule_dirty = true;
         }

@@ -97,10 +97,9 @@ impl UpOptions {
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct Timings {
     pub robots: usize,
-    /// From the first world sample that names a driver for every body (the simulator has
-    /// heard every robot, and the first robot plans once all have joined) to the first world
-    /// sample that says the plan is final (published in the same pass of the simulator as the
-    /// last path was taken in).
+    /// From the moment every robot had joined and the first turn rang to the publication of
+    /// the first world sample that says the plan of generation 0 is final (both as the
+    /// simulator stamped its samples).
     pub connected_to_last_path_ms: f64,
     /// Robot processes' resident set size once all had planned, KiB.
     pub rss_kib_mean: f64,
@@ -110,7 +109,7 @@ pub struct Timings {
     pub pss_kib_mean: f64,
     /// Their private memory then (pages no other process maps), KiB.
     pub private_kib_mean: f64,
-    /// Spawn of the first robot to the first world sample that names a driver for every body.
+    /// Spawn of the first robot to every robot joined (the simulator's stamp).
     pub all_connected_ms: f64,
     /// Open file descriptors per robot process once all had planned.
     pub fds_mean: f64,
@@ -165,7 +164,7 @@ struct Watch {
     run_over: bool,
     /// The simulator's world publisher (the first heard).
     sim: Option<u32>,
-    /// When the first world sample that named a driver for every body was published (ns
+    /// When every robot had joined and the first turn was rung, as the world samples say (ns
     /// since the Unix epoch).
     all_connected: Option<u64>,
     /// The first world sample that said the plan of generation 0 was final.
@@ -210,8 +209,8 @@ impl Watch {
             for (slot, r) in self.phases.iter_mut().zip(robots) {
                 *slot = r.phase().filter(|_| r.owner != 0 || r.is_lost());
             }
-            if every_body_driven(robots) {
-                self.all_connected.get_or_insert(h.published_unix_ns);
+            if every_body_driven(robots) && h.planning_began_unix_ns != 0 {
+                self.all_connected.get_or_insert(h.planning_began_unix_ns);
             }
             if h.generation == 0 && h.schedule_final != 0 {
                 self.planned.get_or_insert(h.published_unix_ns);
