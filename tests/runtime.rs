@@ -465,3 +465,43 @@ fn the_by_hand_script_starts_every_process_itself_and_exits_as_fleet_up_does() {
         );
     }
 }
+
+/// The first `robots` agents of a MovingAI scenario as a fleet config in `run`'s folder.
+fn movingai_config(run: &Run, map: &str, scen: &str, robots: usize) -> PathBuf {
+    let map = repo(map);
+    let text = std::fs::read_to_string(repo(scen)).unwrap();
+    let mut out = format!("name = \"movingai-{robots}\"\n[map]\nfile = {:?}\n", map);
+    for line in text.lines().skip(1).take(robots) {
+        let f: Vec<&str> = line.split('\t').collect();
+        out.push_str(&format!(
+            "[[robots]]\nstart = [{}, {}]\ngoal = [{}, {}]\n",
+            f[4], f[5], f[6], f[7]
+        ));
+    }
+    let path = run.file(&format!("movingai-{robots}.toml"));
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
+/// 128 robot processes on the MovingAI warehouse, as the scaling benchmark runs them: every
+/// robot arrives, nothing touches, and the processes publish `fleet plan`'s paths.
+#[test]
+fn warehouse_128_robot_processes_arrive_with_fleet_plans_paths() {
+    const MAP: &str = "../shared/benchmarks/maps/warehouse-10-20-10-2-1.map";
+    const SCEN: &str = "../shared/benchmarks/scen/warehouse-10-20-10-2-1-random-1.scen";
+    let run = Run::new("warehouse128");
+    let config = movingai_config(&run, MAP, SCEN, 128);
+    let (code, s, run) = run_config_as(run, &config, &[]);
+    assert_eq!(s["collisions"], 0, "{}", contacts(&run));
+    assert_eq!(code, 0, "{s}");
+    assert_eq!(s["reached"], 128);
+    let planned = planned_paths(&[
+        "--map",
+        repo(MAP).to_str().unwrap(),
+        "--scen",
+        repo(SCEN).to_str().unwrap(),
+        "--agents",
+        "128",
+    ]);
+    same_paths(&published_paths(&run, 128), &planned);
+}
