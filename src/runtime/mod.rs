@@ -43,6 +43,9 @@ pub enum RuntimeError {
     PathNotSent { robot: usize },
     #[error("{0}")]
     Limit(String),
+    /// A binary of the run is not beside the running one (an installation without it).
+    #[error("cannot find `{name}` next to {}; build all binaries (cargo build --bins)", beside.display())]
+    MissingBinary { name: String, beside: PathBuf },
     /// A process of the run could not be started (not bad input: the binary is there but
     /// the machine refused, say out of processes or memory).
     #[error("cannot start {name} ({}): {source}", program.display())]

@@ -9,20 +9,18 @@ use crate::runtime::RuntimeError;
 /// Finds `name` next to the running executable (cargo puts all of a package's binaries in one
 /// directory; an installation does the same). Test binaries live one level down, in deps/.
 pub fn sibling_binary(name: &str) -> Result<PathBuf, RuntimeError> {
-    let exe = std::env::current_exe()
-        .map_err(|e| RuntimeError::Usage(format!("cannot find the running executable: {e}")))?;
+    let missing = |beside: PathBuf| RuntimeError::MissingBinary {
+        name: name.to_string(),
+        beside,
+    };
+    let exe = std::env::current_exe().map_err(|_| missing(PathBuf::from("this program")))?;
     let dir = exe.parent().map(PathBuf::from).unwrap_or_default();
     let candidates = [dir.join(name), dir.join("..").join(name)];
     candidates
         .iter()
         .find(|p| p.is_file())
         .cloned()
-        .ok_or_else(|| {
-            RuntimeError::Usage(format!(
-                "cannot find `{name}` next to {}; build all binaries (cargo build --bins)",
-                exe.display()
-            ))
-        })
+        .ok_or_else(|| missing(exe.clone()))
 }
 
 /// The processes a supervisor started, by name. Dropping it kills whatever still runs.
