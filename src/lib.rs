@@ -4,6 +4,21 @@
 //! the robots above it. The planner is this library and the `fleet plan` command; the
 //! decentralized runtime runs one OS process per robot over iceoryx2 shared memory.
 //!
+//! # Start here
+//!
+//! The examples are the shortest way in (`cargo run --release --example NAME`):
+//!
+//! - `plan_movingai`: read a MovingAI map and scenario ([`map`]), plan the first agents with
+//!   [`plan::plan`] and check the plan with the independent checker [`plan::check_solution`].
+//! - `plan_and_render`: plan a fleet TOML scenario and draw it ([`render`]).
+//! - `drive_one_robot`: one robot through the control law without processes: the plan
+//!   follower, the waypoint tracker ([`control`]) and the simulated world ([`sim`]).
+//! - `robot_on_the_bus`: a robot process of your own on a run's bus
+//!   ([`runtime::robot::run`]), beside a `fleet-sim` started by hand.
+//!
+//! The runtime's protocol, faults and design decisions are in the repository's
+//! `docs/PROTOCOL.md`, `docs/FAULTS.md` and `docs/DESIGN.md`.
+//!
 //! # Layout
 //!
 //! - [`map`]: grids, MovingAI `.map`/`.scen` files, fleet's TOML scenarios, BFS distances.

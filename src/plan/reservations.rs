@@ -60,7 +60,7 @@ const LEN_BITS: u32 = 27;
 const LEN_MASK: u32 = (1 << LEN_BITS) - 1;
 
 /// One cell of a table: its safe intervals and the moves that leave it, inline up to
-/// [`INLINE`] each, otherwise in a run of an arena found by index. One cache line: reserving a
+/// `INLINE` (4) each, otherwise in a run of an arena found by index. One cache line: reserving a
 /// path visits cells all over the map, on cold caches. Measured (`cargo bench --bench
 /// reservations`, 128 warehouse paths into one table): two of each inline, 3.4 us per path;
 /// three intervals and four moves, 2.9 us; four and four, 2.3 us; six and four, no faster.
