@@ -35,7 +35,7 @@ for i in $(seq 1 "$runs"); do
     kill -KILL "$pid"
     wait "$up"
     python3 - "$log" "$t_kill" "$i" "$victim" <<'EOF'
-import sys, datetime
+import re, sys, datetime
 log, t_kill, run, victim = sys.argv[1], float(sys.argv[2]), sys.argv[3], sys.argv[4]
 def stamp(line):
     t = line.split()[0].rstrip("Z")
@@ -47,7 +47,7 @@ for line in open(log):
         continue
     if "robot lost" in line and lost is None:
         lost = stamp(line)
-    if "halting to replan" in line and "generation=1 " in line:
+    if "halting to replan" in line and re.search(r"generation=1\b", line):
         halting = stamp(line)
         count += 1
 ms = lambda t: "-" if t is None else f"{(t - t_kill) * 1e3:.0f}"
