@@ -103,6 +103,8 @@ pub struct SolutionSource {
 }
 
 impl SolutionFile {
+    /// The solution file of `solution` for the instance on `grid`, with what it was planned
+    /// from (`source`).
     pub fn new(
         source: SolutionSource,
         grid: &Grid,

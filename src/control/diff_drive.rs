@@ -20,11 +20,13 @@ pub struct WheelSpeeds {
 }
 
 impl WheelSpeeds {
+    /// Both wheels still.
     pub const STOP: WheelSpeeds = WheelSpeeds {
         left_rad_s: 0.0,
         right_rad_s: 0.0,
     };
 
+    /// Left and right wheel speeds, rad/s.
     pub const fn new(left_rad_s: f64, right_rad_s: f64) -> Self {
         Self {
             left_rad_s,
@@ -32,6 +34,7 @@ impl WheelSpeeds {
         }
     }
 
+    /// Neither speed is NaN or infinite (a received command must be, to be applied).
     pub fn is_finite(&self) -> bool {
         self.left_rad_s.is_finite() && self.right_rad_s.is_finite()
     }
@@ -85,6 +88,7 @@ impl DiffDrive {
         })
     }
 
+    /// The magnitude each wheel's speed is clamped to.
     pub fn max_wheel_speed_rad_s(&self) -> f64 {
         self.max_wheel_speed_rad_s
     }

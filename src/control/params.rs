@@ -44,8 +44,11 @@ impl Default for BodyParams {
 }
 
 impl BodyParams {
+    /// The range [`BodyParams::check`] holds `wheel_radius_m` to.
     pub const WHEEL_RADIUS_M: Limits = Limits::new(0.001, 1.0, "m");
+    /// The range [`BodyParams::check`] holds `axle_length_m` to.
     pub const AXLE_LENGTH_M: Limits = Limits::new(0.01, 10.0, "m");
+    /// The range [`BodyParams::check`] holds `max_wheel_speed_rad_s` to.
     pub const MAX_WHEEL_SPEED_RAD_S: Limits = Limits::new(0.1, 1000.0, "rad/s");
 
     /// Checks every field against its range (see the type's documentation) for a map of
@@ -111,6 +114,7 @@ impl Default for ControllerGains {
 }
 
 impl ControllerGains {
+    /// The range [`ControllerGains::check`] holds `control_hz` to.
     pub const CONTROL_HZ: Limits = Limits::new(10.0, 1000.0, "Hz");
 
     /// Checks every field against its range (see the type's documentation). The error
@@ -198,6 +202,7 @@ pub struct Limits {
 }
 
 impl Limits {
+    /// The closed range from `min` to `max`, in `unit`.
     pub const fn new(min: f64, max: f64, unit: &'static str) -> Self {
         Self { min, max, unit }
     }

@@ -12,6 +12,7 @@ pub struct PidTerms {
 }
 
 impl PidTerms {
+    /// The controller's output: the sum of the three terms.
     pub fn total(&self) -> f64 {
         self.proportional + self.integral + self.derivative
     }
@@ -47,6 +48,7 @@ impl Pid {
         }
     }
 
+    /// A controller with the scenario's heading gains, at rest.
     pub fn from_gains(gains: &ControllerGains) -> Self {
         Self::new(gains.kp, gains.ki, gains.kd)
     }
@@ -101,6 +103,7 @@ impl Pid {
         self.integral
     }
 
+    /// The terms of the last update (for traces and tests).
     pub fn last_terms(&self) -> PidTerms {
         self.last
     }

@@ -86,10 +86,12 @@ impl PlanFollower {
         Ok(self)
     }
 
+    /// The path, one cell per step.
     pub fn cells(&self) -> &[Cell] {
         &self.cells
     }
 
+    /// The sim time of step 0.
     pub fn t0_s(&self) -> f64 {
         self.t0_s
     }

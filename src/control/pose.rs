@@ -24,10 +24,13 @@ impl Default for Pose {
 }
 
 impl Pose {
+    /// The pose at (`x_m`, `y_m`) in the world frame (x right, y down), heading `heading_rad`
+    /// from +x toward +y.
     pub fn new(x_m: f64, y_m: f64, heading_rad: f64) -> Self {
         Self::from_parts(Point2::new(x_m, y_m), heading_rad)
     }
 
+    /// The pose at `position_m`, heading `heading_rad`.
     pub fn from_parts(position_m: Point2<f64>, heading_rad: f64) -> Self {
         Self {
             in_world: Isometry2::new(position_m.coords, heading_rad),
@@ -39,14 +42,17 @@ impl Pose {
         Self::from_parts(cell_centre_m(cell, cell_m), 0.0)
     }
 
+    /// The body's centre in the world frame.
     pub fn position_m(&self) -> Point2<f64> {
         self.in_world.translation.vector.into()
     }
 
+    /// The centre's x (metres, to the right).
     pub fn x_m(&self) -> f64 {
         self.in_world.translation.x
     }
 
+    /// The centre's y (metres, down).
     pub fn y_m(&self) -> f64 {
         self.in_world.translation.y
     }
@@ -61,6 +67,7 @@ impl Pose {
         self.in_world.rotation * Vector2::x()
     }
 
+    /// The distance from the body's centre to `point_m`.
     pub fn distance_m(&self, point_m: Point2<f64>) -> f64 {
         nalgebra::distance(&self.position_m(), &point_m)
     }
@@ -77,6 +84,7 @@ impl Pose {
         [self.x_m(), self.y_m(), self.heading_rad()]
     }
 
+    /// No coordinate or angle is NaN or infinite.
     pub fn is_finite(&self) -> bool {
         let t = &self.in_world.translation;
         let r = &self.in_world.rotation;

@@ -57,6 +57,7 @@ pub struct Target {
 }
 
 impl Target {
+    /// A target to drive to, with no heading to face on arrival.
     pub const fn point(point_m: Point2<f64>) -> Self {
         Self {
             point_m,
@@ -86,6 +87,7 @@ pub struct WaypointTracker {
 }
 
 impl WaypointTracker {
+    /// A tracker for a body of `body`'s size and wheels, with the heading PID of `gains`.
     pub fn new(body: &BodyParams, gains: &ControllerGains, settings: TrackerSettings) -> Self {
         let drive = DiffDrive::from(body);
         let top_m_s = drive.top_speed_m_s();
@@ -99,10 +101,12 @@ impl WaypointTracker {
         }
     }
 
+    /// The body's differential drive.
     pub fn drive(&self) -> &DiffDrive {
         &self.drive
     }
 
+    /// The tracker's settings.
     pub fn settings(&self) -> &TrackerSettings {
         &self.settings
     }

@@ -61,6 +61,7 @@ impl DistanceTable {
         Self { goal, distance }
     }
 
+    /// The goal the distances lead to.
     pub fn goal(&self) -> CellIndex {
         self.goal
     }
@@ -79,10 +80,12 @@ pub struct DistanceCache {
 }
 
 impl DistanceCache {
+    /// An empty cache.
     pub fn new() -> Self {
         Self::default()
     }
 
+    /// The distance table to `goal` on `grid`, computed once (a backward BFS) and shared after.
     pub fn get(&mut self, grid: &Grid, goal: CellIndex) -> Arc<DistanceTable> {
         self.tables
             .entry(goal)

@@ -13,6 +13,7 @@ pub struct Cell {
 }
 
 impl Cell {
+    /// The cell in column `x`, row `y`.
     pub const fn new(x: u32, y: u32) -> Self {
         Self { x, y }
     }
@@ -83,10 +84,12 @@ impl Grid {
         }
     }
 
+    /// Columns.
     pub fn width(&self) -> u32 {
         self.width
     }
 
+    /// Rows.
     pub fn height(&self) -> u32 {
         self.height
     }
@@ -96,14 +99,17 @@ impl Grid {
         self.free.len()
     }
 
+    /// No cells at all (a 0-wide or 0-high map).
     pub fn is_empty(&self) -> bool {
         self.free.is_empty()
     }
 
+    /// How many cells are free (not walls).
     pub fn free_cell_count(&self) -> usize {
         self.free_cells
     }
 
+    /// Whether `cell` lies on the map (free or not).
     pub fn contains(&self, cell: Cell) -> bool {
         cell.x < self.width && cell.y < self.height
     }
@@ -113,6 +119,7 @@ impl Grid {
         self.contains(cell) && self.free[self.index(cell) as usize]
     }
 
+    /// Whether the cell of `index` is on the map and free; false for any index past the map.
     pub fn is_free_index(&self, index: CellIndex) -> bool {
         self.free[index as usize]
     }
@@ -122,6 +129,7 @@ impl Grid {
         cell.y * self.width + cell.x
     }
 
+    /// The cell of a row-major `index` (`y * width + x`).
     pub fn cell(&self, index: CellIndex) -> Cell {
         Cell::new(index % self.width, index / self.width)
     }
@@ -135,6 +143,7 @@ impl Grid {
         &self.adjacent
     }
 
+    /// The free cells one step up, down, left or right of `index` (4-connected; no waiting).
     pub fn neighbours(&self, index: CellIndex) -> impl Iterator<Item = CellIndex> + '_ {
         self.adjacent[index as usize]
             .into_iter()

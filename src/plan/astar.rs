@@ -25,6 +25,9 @@ struct Node {
 
 const NO_PARENT: u32 = u32::MAX;
 
+/// Space-time A* over (x, y, t) with the five actions (the original study's search) for one
+/// robot around the reservations of `problem`: the fewest steps to the goal, or no path. States
+/// after the table's last change are identified with their cell, so it always ends.
 pub fn space_time_astar(problem: &SearchProblem) -> SearchOutcome {
     let SearchProblem {
         grid,

@@ -14,6 +14,8 @@ pub struct LowerBounds {
     pub makespan: u64,
 }
 
+/// Each robot's shortest distance to its goal alone, and their sum and maximum: no plan's SOC
+/// or makespan can be lower.
 pub fn lower_bounds(grid: &Grid, tasks: &[Task], distances: &mut DistanceCache) -> LowerBounds {
     let mut bounds = LowerBounds::default();
     for task in tasks {

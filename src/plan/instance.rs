@@ -17,6 +17,7 @@ pub struct Instance<'a> {
 }
 
 impl<'a> Instance<'a> {
+    /// The instance of `tasks` on `grid`, without scripted obstacles.
     pub fn new(grid: &'a Grid, tasks: &'a [Task]) -> Self {
         Self {
             grid,

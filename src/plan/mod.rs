@@ -22,6 +22,7 @@
 mod astar;
 mod bounds;
 mod bucket_queue;
+/// The independent checker of solutions (what `fleet validate` runs).
 pub mod check;
 mod improve;
 mod instance;

@@ -31,6 +31,7 @@ pub struct OrderOutcome {
 }
 
 impl OrderOutcome {
+    /// How many robots have a path.
     pub fn solved_count(&self) -> usize {
         self.paths.iter().filter(|p| p.is_some()).count()
     }
@@ -85,6 +86,7 @@ pub struct Round {
 }
 
 impl Round {
+    /// The first round: `order` as given, nobody promoted, nothing kept.
     pub fn first(order: &[usize], robots: usize) -> Self {
         Self {
             order: order.to_vec(),

@@ -36,10 +36,12 @@ pub struct Interval {
 }
 
 impl Interval {
+    /// Whether step `t` lies in the interval (both ends included).
     pub fn contains(&self, t: u32) -> bool {
         self.start <= t && t <= self.end
     }
 
+    /// The interval never ends: the cell stays free for ever from `start`.
     pub fn is_unbounded(&self) -> bool {
         self.end == FOREVER
     }
@@ -129,6 +131,7 @@ pub struct TableMeta {
 }
 
 impl TableMeta {
+    /// The header of an empty table for `grid` under `separation`.
     pub fn new(grid: &Grid, separation: Separation) -> Self {
         Self {
             width: grid.width(),
@@ -145,6 +148,7 @@ impl TableMeta {
         }
     }
 
+    /// The separation rule the table reserves for.
     pub fn separation(&self) -> Separation {
         if self.separation == 1 {
             Separation::Seed
@@ -153,6 +157,7 @@ impl TableMeta {
         }
     }
 
+    /// How many cell slots the table has (the map's width times its height).
     pub fn cells(&self) -> usize {
         self.width as usize * self.height as usize
     }
@@ -186,10 +191,12 @@ impl<'a> TableView<'a> {
         }
     }
 
+    /// The table's header.
     pub fn meta(&self) -> TableMeta {
         self.meta
     }
 
+    /// The separation rule the table reserves for.
     pub fn separation(&self) -> Separation {
         self.meta.separation()
     }
@@ -726,6 +733,7 @@ impl TableStore for ReservationTable {
 }
 
 impl ReservationTable {
+    /// The header of an empty table for `grid` under `separation`.
     pub fn new(grid: &Grid, separation: Separation) -> Self {
         let free = (0..grid.len() as u32)
             .map(|i| grid.is_free_index(i))
@@ -744,6 +752,7 @@ impl ReservationTable {
         TableView::from_parts(self.meta, &self.slots, &self.intervals, &self.departures)
     }
 
+    /// The separation rule the table reserves for.
     pub fn separation(&self) -> Separation {
         self.meta.separation()
     }

@@ -2,13 +2,17 @@
 //! orders: the same seed gives the same orders on every machine and every build, which a
 //! crate's generator does not promise across versions.
 
+/// SplitMix64 (Steele, Lea and Flood 2014): a small, fast generator whose stream a seed fixes,
+/// so seeded runs repeat exactly.
 pub struct SplitMix64(u64);
 
 impl SplitMix64 {
+    /// The generator seeded with `seed`.
     pub fn new(seed: u64) -> Self {
         Self(seed)
     }
 
+    /// The next number of the stream.
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;

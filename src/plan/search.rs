@@ -54,6 +54,7 @@ pub struct Workspace {
 }
 
 impl Workspace {
+    /// Empty scratch memory; it grows to the largest search it serves.
     pub fn new() -> Self {
         Self::default()
     }

@@ -19,6 +19,7 @@ pub enum Separation {
 }
 
 impl Separation {
+    /// The name the CLI and the solution JSON use.
     pub fn name(self) -> &'static str {
         match self {
             Separation::VertexEdge => "vertex-edge",
@@ -39,6 +40,7 @@ pub enum Planner {
 }
 
 impl Planner {
+    /// The name the CLI and the solution JSON use.
     pub fn name(self) -> &'static str {
         match self {
             Planner::Sipp => "sipp",

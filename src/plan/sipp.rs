@@ -166,10 +166,14 @@ impl SippScratch {
 /// reachable (cell, safe interval) state, and deadlines cut that short.
 const DEADLINE_AFTER_EXPANSIONS_PER_CELL: f64 = 0.25;
 
+/// Safe interval path planning (Phillips and Likhachev 2011) for one robot around the
+/// reservations of `problem`: the fewest steps to the goal, or no path; it always ends.
+/// Allocates its own scratch (see [`sipp_with`]).
 pub fn sipp(problem: &SearchProblem) -> SearchOutcome {
     sipp_with(problem, &mut SippScratch::default())
 }
 
+/// [`sipp`] with scratch memory reused across searches.
 pub fn sipp_with(problem: &SearchProblem, scratch: &mut SippScratch) -> SearchOutcome {
     let SearchProblem {
         grid,

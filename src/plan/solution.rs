@@ -20,6 +20,7 @@ pub struct Solution {
 }
 
 impl Solution {
+    /// How many robots have a path.
     pub fn solved_count(&self) -> usize {
         self.solved.iter().filter(|s| **s).count()
     }

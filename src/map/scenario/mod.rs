@@ -53,6 +53,8 @@ pub use parse::parse_scenario;
 /// The name and text of the scenario that runs when none is given: three robots in a maze
 /// whose routes cross (configs/maze1.toml, compiled in).
 pub const DEFAULT_SCENARIO_NAME: &str = "configs/maze1.toml";
+/// The embedded default scenario (configs/maze1.toml) that `fleet plan` and `fleet up` run
+/// without a file.
 pub const DEFAULT_SCENARIO_TOML: &str = include_str!("../../../configs/maze1.toml");
 
 /// The range of a plan step: from 10 ms (a few control ticks at the fastest rate) to ten

@@ -100,6 +100,7 @@ pub enum LacamEnd {
 }
 
 impl LacamEnd {
+    /// The name the summary line and the JSON use.
     pub fn name(self) -> &'static str {
         match self {
             LacamEnd::Solved => "solved",
