@@ -807,7 +807,7 @@ impl ReservationTable {
     }
 
     /// Takes back a path reserved with [`ReservationTable::reserve_path`]; see
-    /// [`unreserve_path_in`] for what the caller guarantees (vertex-edge separation, a path
+    /// `unreserve_path_in` for what the caller guarantees (vertex-edge separation, a path
     /// of a collision-free plan).
     pub fn unreserve_path(&mut self, path: &[CellIndex]) {
         // A heap table grows its arenas: it is never full.

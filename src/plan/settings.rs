@@ -49,7 +49,7 @@ impl Planner {
     }
 }
 
-/// Everything that changes how [`plan`] plans.
+/// Everything that changes how [`plan`](super::plan) plans.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct PlanSettings {
     pub planner: Planner,
@@ -63,7 +63,7 @@ pub struct PlanSettings {
     /// Seed of the random priority orders.
     pub seed: u64,
     /// How often a robot without a path that a robot above it crossed may be moved up the
-    /// order (see [`next_round`]) before it stays on its start as a static obstacle: more
+    /// order (see [`next_round`](super::next_round)) before it stays on its start as a static obstacle: more
     /// solves more robots, fewer plans faster.
     pub promotions: u8,
 }
