@@ -392,7 +392,7 @@ mod tests {
     #[test]
     fn payloads_have_no_implicit_padding() {
         assert_eq!(std::mem::size_of::<PathHeader>(), 32);
-        assert_eq!(std::mem::size_of::<WorldHeader>(), 72);
+        assert_eq!(std::mem::size_of::<WorldHeader>(), 88);
         assert_eq!(std::mem::size_of::<RobotState>(), 64);
         assert_eq!(std::mem::size_of::<RobotReport>(), 80);
         assert_eq!(std::mem::size_of::<WireCell>(), 4);
