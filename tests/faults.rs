@@ -331,3 +331,41 @@ fn two_runs_of_one_config_at_once_do_not_see_each_other() {
         );
     }
 }
+
+/// DESIGN.md (trust): a run's folder and shared memory are its user's alone. A robot process
+/// of another Unix user (`nobody`) that names the run and the robot of a live driver cannot
+/// join: it cannot read the run's secret nor open its iceoryx2 files, says so in one line and
+/// exits, and the run goes on untouched. Running a process as another user takes root, which
+/// CI has; without it there is no second user to try.
+#[test]
+fn a_process_of_another_user_cannot_join_a_run() {
+    use std::os::unix::process::CommandExt;
+    if !rustix::process::geteuid().is_root() {
+        eprintln!("a_process_of_another_user_cannot_join_a_run: not root, no second user to run");
+        return;
+    }
+    let mut run = Run::new("other-user");
+    run.up("configs/maze1.toml", "2", &["--restart", "never"], &[]);
+    run.wait_until_moving();
+    let out = Command::new(env!("CARGO_BIN_EXE_fleet-robot"))
+        .args(["--run", &run.name, "--config"])
+        .arg(repo("configs/maze1.toml"))
+        .args(["--id", "1"])
+        .env("FLEET_RUN_DIR", &run.base)
+        .uid(65534)
+        .gid(65534)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "it joined: {stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains("Permission denied") || stderr.contains("not this user's"),
+        "{stderr}"
+    );
+    let code = run.wait().code().unwrap_or(-1);
+    let summary = run.summary();
+    assert_outcome(&run, &summary, &[]);
+    assert_eq!(code, 0, "log:\n{}", run.log());
+    assert_eq!(detail(&summary, 1, "times_lost"), 0);
+}
