@@ -14,9 +14,9 @@ mod scenario;
 
 pub use distance::{DistanceCache, DistanceTable, UNREACHABLE};
 pub use grid::{Cell, CellIndex, Grid, NO_CELL};
-#[cfg(test)]
-pub(crate) use movingai::test_grid;
 pub use movingai::{parse_map, parse_scen, read_map, read_scen};
+#[cfg(test)]
+pub(crate) use movingai::{test_grid, test_task};
 pub use scenario::{
     parse_scenario, read_scenario, MapSource, ObstacleError, RobotSpec, Scenario, ScenarioError,
     ScriptedObstacle, Waypoint, DEFAULT_SCENARIO_NAME, DEFAULT_SCENARIO_TOML, MAX_OBSTACLE_STEPS,

@@ -313,6 +313,15 @@ pub(crate) fn test_grid(rows: &[&str]) -> Grid {
     parse_map(&text, "test.map").expect("a valid test map")
 }
 
+/// The task from `start` (x, y) to `goal` (x, y), for tests.
+#[cfg(test)]
+pub(crate) fn test_task(start: (u32, u32), goal: (u32, u32)) -> super::Task {
+    super::Task {
+        start: super::Cell::new(start.0, start.1),
+        goal: super::Cell::new(goal.0, goal.1),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

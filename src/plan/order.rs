@@ -62,14 +62,8 @@ pub fn shortest_first_order(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::Cell;
 
-    fn task(s: (u32, u32), g: (u32, u32)) -> Task {
-        Task {
-            start: Cell::new(s.0, s.1),
-            goal: Cell::new(g.0, g.1),
-        }
-    }
+    use crate::map::test_task as task;
 
     #[test]
     fn busy_goals_are_planned_last() {

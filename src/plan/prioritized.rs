@@ -418,18 +418,12 @@ pub fn plan(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::{Cell, Task};
 
     fn grid(rows: &[&str]) -> Grid {
         crate::map::test_grid(rows)
     }
 
-    fn task(s: (u32, u32), g: (u32, u32)) -> Task {
-        Task {
-            start: Cell::new(s.0, s.1),
-            goal: Cell::new(g.0, g.1),
-        }
-    }
+    use crate::map::test_task as task;
 
     #[test]
     fn robot_behind_a_stuck_robot_goes_around() {

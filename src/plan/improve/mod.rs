@@ -104,15 +104,10 @@ pub fn improve(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::{test_grid, Cell, CellIndex, Task};
+    use crate::map::{test_grid, Cell, CellIndex};
     use crate::plan::{check_solution, plan_in_order, PlanSettings};
 
-    fn task(s: (u32, u32), g: (u32, u32)) -> Task {
-        Task {
-            start: Cell::new(s.0, s.1),
-            goal: Cell::new(g.0, g.1),
-        }
-    }
+    use crate::map::test_task as task;
 
     #[test]
     fn improved_paths_keep_clear_of_scripted_obstacles_and_frozen_cells() {
