@@ -27,7 +27,10 @@ pub use params::{
 };
 pub use pid::{Pid, PidTerms};
 pub use plan_follower::{PlanFollower, DEFAULT_TRAVEL_FRACTION};
-pub use pose::{cell_centre_m, cell_containing, hold_point_m, wrap_angle_rad, Pose};
+pub use pose::{
+    cell_centre_m, cell_containing, hold_point_m, stands_on, wrap_angle_rad, Pose,
+    STANDS_ON_FRACTION,
+};
 pub use tracker::{Target, TrackerSettings, WaypointTracker};
 
 /// Everything that can be wrong with the values this layer is built from.

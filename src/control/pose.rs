@@ -110,6 +110,16 @@ pub fn cell_centre_m(cell: Cell, cell_m: f64) -> Point2<f64> {
     )
 }
 
+/// How near a cell's centre a body must be to stand on the cell, in cells.
+pub const STANDS_ON_FRACTION: f64 = 0.25;
+
+/// Whether a body centred at `position_m` stands on `cell`: within
+/// [`STANDS_ON_FRACTION`] of a cell of its centre. What "arrived" means to the simulator and
+/// the supervisor alike, whatever any message says.
+pub fn stands_on(position_m: Point2<f64>, cell: Cell, cell_m: f64) -> bool {
+    nalgebra::distance(&position_m, &cell_centre_m(cell, cell_m)) <= STANDS_ON_FRACTION * cell_m
+}
+
 /// The cell whose square holds `point_m`, or `None` when the point is left of or above the
 /// map's origin (or not finite), where no cell exists. A point on a border belongs to the cell
 /// to its right or below.

@@ -47,13 +47,18 @@ pub fn raise_file_limit(robots: usize) -> Result<(), RuntimeError> {
     Ok(())
 }
 
+/// Bytes free in /dev/shm for an unprivileged process (`None` if it cannot be read).
+pub fn shm_free_bytes() -> Option<u64> {
+    let stat = rustix::fs::statvfs("/dev/shm").ok()?;
+    Some(stat.f_bavail * stat.f_frsize)
+}
+
 /// Refuses a run that would fill /dev/shm (a process whose shared memory cannot be backed
 /// dies of SIGBUS when it touches it).
 pub fn check_shm_space(robots: usize, cells: usize) -> Result<(), RuntimeError> {
-    let Ok(stat) = rustix::fs::statvfs("/dev/shm") else {
+    let Some(free) = shm_free_bytes() else {
         return Ok(());
     };
-    let free = stat.f_bavail * stat.f_frsize;
     let needed = shm_needed(robots, cells);
     if free < needed {
         return Err(RuntimeError::Limit(format!(

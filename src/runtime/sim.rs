@@ -1073,8 +1073,11 @@ impl<'b> Simulator<'b> {
     /// Whether robot `r`'s body stands on its goal cell (within a quarter cell of its centre).
     fn on_goal(&self, r: usize) -> bool {
         let s = self.scenario;
-        let goal = crate::control::cell_centre_m(s.robots[r].goal, s.cell_m);
-        self.world.poses()[r].distance_m(goal) <= 0.25 * s.cell_m
+        crate::control::stands_on(
+            self.world.poses()[r].position_m(),
+            s.robots[r].goal,
+            s.cell_m,
+        )
     }
 
     fn result(&self) -> SimResult {

@@ -222,8 +222,8 @@ impl Watch {
                 .zip(&self.goals)
                 .enumerate()
                 .filter(|(_, (r, goal))| {
-                    let c = crate::control::cell_centre_m(**goal, self.cell_m);
-                    (r.x_m - c.x).hypot(r.y_m - c.y) <= 0.25 * self.cell_m
+                    let at = nalgebra::Point2::new(r.x_m, r.y_m);
+                    crate::control::stands_on(at, **goal, self.cell_m)
                 })
                 .map(|(i, _)| i + 1)
                 .collect();
@@ -546,9 +546,8 @@ impl Supervision<'_> {
             return;
         }
         self.told_shm_full = true;
-        let free_mb = rustix::fs::statvfs("/dev/shm")
-            .map(|s| (s.f_bavail * s.f_frsize) >> 20)
-            .map_or("?".to_string(), |mb| mb.to_string());
+        let free_mb = crate::runtime::limits::shm_free_bytes()
+            .map_or("?".to_string(), |bytes| (bytes >> 20).to_string());
         tracing::error!(
             robot = id,
             "a robot process died of SIGBUS: its shared memory could not be backed, so \
