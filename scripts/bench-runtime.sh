@@ -38,26 +38,13 @@ for f in "$map" "$scen"; do
         exit 2
     fi
 done
-map="$(cd "$(dirname "$map")" && pwd)/$(basename "$map")"
-agents_in_scen=$(($(wc -l < "$scen") - 1))
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 ulimit -n "$(ulimit -Hn)" 2>/dev/null || true
 
 for n in "${@:-32 128 256}"; do
-    if [ "$n" -gt "$agents_in_scen" ]; then
-        echo "bench-runtime: $scen has $agents_in_scen agents, not $n" >&2
-        exit 2
-    fi
     config="$work/bench-$n.toml"
-    {
-        echo "name = \"bench-$n\""
-        echo "[map]"
-        echo "file = \"$map\""
-        # sed, not tail | head: with pipefail, head closing the pipe early (SIGPIPE in tail)
-        # would end the script without a word.
-        sed -n "2,$((n + 1))p" "$scen" | awk -F'\t' '{ printf "[[robots]]\nstart = [%d, %d]\ngoal = [%d, %d]\n", $5, $6, $7, $8 }'
-    } > "$config"
+    "$here/scripts/movingai-config.sh" "$map" "$scen" "$n" > "$config"
     "$bin/fleet" plan --map "$map" --scen "$scen" --agents "$n" --out "$work/plan.json" >/dev/null 2>&1 || true
     plan_ms=$(sed -n 's/.*"planning_ms": *\([0-9.]*\).*/\1/p' "$work/plan.json" | head -1)
     set +e
