@@ -8,7 +8,9 @@ use std::process::Command;
 
 mod common;
 
-use common::{repo, signal, Run, FLEET};
+use common::{
+    contacts, planned_paths, published_paths, repo, run_config_as, same_paths, signal, Run, FLEET,
+};
 
 const FLEET_ROBOT: &str = env!("CARGO_BIN_EXE_fleet-robot");
 const FLEET_SIM: &str = env!("CARGO_BIN_EXE_fleet-sim");
@@ -33,82 +35,6 @@ fn one_line_exit_2(out: &std::process::Output, what: &str) {
 /// Runs `config` at a high speed; returns the exit code and the summary.
 fn run_config(test: &str, config: &str, extra: &[&str]) -> (i32, serde_json::Value, Run) {
     run_config_as(Run::new(test), &repo(config), extra)
-}
-
-/// Runs `config` at a high speed as `run`, with its summary and trace in the run's folder;
-/// returns the exit code and the summary.
-fn run_config_as(mut run: Run, config: &Path, extra: &[&str]) -> (i32, serde_json::Value, Run) {
-    let summary = run.file("summary.json");
-    let trace = run.file("run.trace");
-    let mut args = vec![
-        config.to_str().unwrap(),
-        "--speed",
-        "25",
-        "--summary",
-        summary.to_str().unwrap(),
-        "--trace",
-        trace.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    run.start(&args, &[]);
-    let code = run.wait().code().unwrap_or(-1);
-    let stderr = run.log();
-    assert!(
-        run.file("summary.json").exists(),
-        "no summary; exit {code}; stderr:\n{stderr}"
-    );
-    assert_eq!(run.shm_files(), 0, "fleet up left shared memory behind");
-    let summary = run.summary();
-    (code, summary, run)
-}
-
-/// The log lines of a run that tell of contact, for a failing test to show.
-fn contacts(run: &Run) -> String {
-    let log = run.log();
-    let lines: Vec<&str> = log.lines().filter(|l| l.contains("collision")).collect();
-    lines.join("\n")
-}
-
-/// The final epoch's path of every robot, as the simulator received them.
-fn published_paths(run: &Run, robots: usize) -> Vec<Vec<[u32; 2]>> {
-    let trace = fleet::sim::read_trace(&run.file("run.trace")).unwrap();
-    let mut paths = vec![(0u32, Vec::new()); robots];
-    for p in &trace.plans {
-        let slot = &mut paths[p.robot - 1];
-        if p.epoch >= slot.0 {
-            *slot = (p.epoch, p.cells.clone());
-        }
-    }
-    paths.into_iter().map(|(_, c)| c).collect()
-}
-
-/// `fleet plan`'s paths for the same instance (an unsolved robot: its start cell).
-fn planned_paths(args: &[&str]) -> Vec<Vec<[u32; 2]>> {
-    let out = Command::new(FLEET)
-        .arg("plan")
-        .args(args)
-        .args(["--out", "-"])
-        .output()
-        .unwrap();
-    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    serde_json::from_value(json["paths"].clone()).unwrap()
-}
-
-fn same_paths(published: &[Vec<[u32; 2]>], planned: &[Vec<[u32; 2]>]) {
-    assert_eq!(published.len(), planned.len());
-    for (r, (a, b)) in published.iter().zip(planned).enumerate() {
-        // A no-path record has no cells in the trace; fleet plan writes the start cell.
-        if a.is_empty() {
-            assert_eq!(b.len(), 1, "robot {} has no path only on the bus", r + 1);
-        } else {
-            assert_eq!(
-                a,
-                b,
-                "robot {}'s published path differs from fleet plan",
-                r + 1
-            );
-        }
-    }
 }
 
 #[test]
@@ -464,44 +390,4 @@ fn the_by_hand_script_starts_every_process_itself_and_exits_as_fleet_up_does() {
             "{config}: the run's folder is left"
         );
     }
-}
-
-/// The first `robots` agents of a MovingAI scenario as a fleet config in `run`'s folder.
-fn movingai_config(run: &Run, map: &str, scen: &str, robots: usize) -> PathBuf {
-    let map = repo(map);
-    let text = std::fs::read_to_string(repo(scen)).unwrap();
-    let mut out = format!("name = \"movingai-{robots}\"\n[map]\nfile = {:?}\n", map);
-    for line in text.lines().skip(1).take(robots) {
-        let f: Vec<&str> = line.split('\t').collect();
-        out.push_str(&format!(
-            "[[robots]]\nstart = [{}, {}]\ngoal = [{}, {}]\n",
-            f[4], f[5], f[6], f[7]
-        ));
-    }
-    let path = run.file(&format!("movingai-{robots}.toml"));
-    std::fs::write(&path, out).unwrap();
-    path
-}
-
-/// 128 robot processes on the MovingAI warehouse, as the scaling benchmark runs them: every
-/// robot arrives, nothing touches, and the processes publish `fleet plan`'s paths.
-#[test]
-fn warehouse_128_robot_processes_arrive_with_fleet_plans_paths() {
-    const MAP: &str = "../shared/benchmarks/maps/warehouse-10-20-10-2-1.map";
-    const SCEN: &str = "../shared/benchmarks/scen/warehouse-10-20-10-2-1-random-1.scen";
-    let run = Run::new("warehouse128");
-    let config = movingai_config(&run, MAP, SCEN, 128);
-    let (code, s, run) = run_config_as(run, &config, &[]);
-    assert_eq!(s["collisions"], 0, "{}", contacts(&run));
-    assert_eq!(code, 0, "{s}");
-    assert_eq!(s["reached"], 128);
-    let planned = planned_paths(&[
-        "--map",
-        repo(MAP).to_str().unwrap(),
-        "--scen",
-        repo(SCEN).to_str().unwrap(),
-        "--agents",
-        "128",
-    ]);
-    same_paths(&published_paths(&run, 128), &planned);
 }

@@ -269,6 +269,101 @@ impl Run {
     }
 }
 
+// What the tests of whole runs share: starting one, and what its trace and `fleet plan` say.
+
+/// Runs `config` (`fleet up`) at a high speed as `run`, with its summary and trace in the run's folder;
+/// returns the exit code and the summary.
+pub fn run_config_as(mut run: Run, config: &Path, extra: &[&str]) -> (i32, serde_json::Value, Run) {
+    let summary = run.file("summary.json");
+    let trace = run.file("run.trace");
+    let mut args = vec![
+        config.to_str().unwrap(),
+        "--speed",
+        "25",
+        "--summary",
+        summary.to_str().unwrap(),
+        "--trace",
+        trace.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    run.start(&args, &[]);
+    let code = run.wait().code().unwrap_or(-1);
+    let stderr = run.log();
+    assert!(
+        run.file("summary.json").exists(),
+        "no summary; exit {code}; stderr:\n{stderr}"
+    );
+    assert_eq!(run.shm_files(), 0, "fleet up left shared memory behind");
+    let summary = run.summary();
+    (code, summary, run)
+}
+
+/// The log lines of a run that tell of contact, for a failing test to show.
+pub fn contacts(run: &Run) -> String {
+    let log = run.log();
+    let lines: Vec<&str> = log.lines().filter(|l| l.contains("collision")).collect();
+    lines.join("\n")
+}
+
+/// The final epoch's path of every robot, as the simulator received them.
+pub fn published_paths(run: &Run, robots: usize) -> Vec<Vec<[u32; 2]>> {
+    let trace = fleet::sim::read_trace(&run.file("run.trace")).unwrap();
+    let mut paths = vec![(0u32, Vec::new()); robots];
+    for p in &trace.plans {
+        let slot = &mut paths[p.robot - 1];
+        if p.epoch >= slot.0 {
+            *slot = (p.epoch, p.cells.clone());
+        }
+    }
+    paths.into_iter().map(|(_, c)| c).collect()
+}
+
+/// `fleet plan`'s paths for the same instance (an unsolved robot: its start cell).
+pub fn planned_paths(args: &[&str]) -> Vec<Vec<[u32; 2]>> {
+    let out = Command::new(FLEET)
+        .arg("plan")
+        .args(args)
+        .args(["--out", "-"])
+        .output()
+        .unwrap();
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    serde_json::from_value(json["paths"].clone()).unwrap()
+}
+
+pub fn same_paths(published: &[Vec<[u32; 2]>], planned: &[Vec<[u32; 2]>]) {
+    assert_eq!(published.len(), planned.len());
+    for (r, (a, b)) in published.iter().zip(planned).enumerate() {
+        // A no-path record has no cells in the trace; fleet plan writes the start cell.
+        if a.is_empty() {
+            assert_eq!(b.len(), 1, "robot {} has no path only on the bus", r + 1);
+        } else {
+            assert_eq!(
+                a,
+                b,
+                "robot {}'s published path differs from fleet plan",
+                r + 1
+            );
+        }
+    }
+}
+
+/// The first `robots` agents of a MovingAI scenario as a fleet config in `run`'s folder.
+pub fn movingai_config(run: &Run, map: &str, scen: &str, robots: usize) -> PathBuf {
+    let map = repo(map);
+    let text = std::fs::read_to_string(repo(scen)).unwrap();
+    let mut out = format!("name = \"movingai-{robots}\"\n[map]\nfile = {:?}\n", map);
+    for line in text.lines().skip(1).take(robots) {
+        let f: Vec<&str> = line.split('\t').collect();
+        out.push_str(&format!(
+            "[[robots]]\nstart = [{}, {}]\ngoal = [{}, {}]\n",
+            f[4], f[5], f[6], f[7]
+        ));
+    }
+    let path = run.file(&format!("movingai-{robots}.toml"));
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
 impl Drop for Run {
     fn drop(&mut self) {
         if let Some(child) = &mut self.child {
