@@ -1,6 +1,5 @@
-//! `fleet-rogue`: a fault-injection tool that joins a run's bus and publishes malformed and
-//! hostile messages on every service (the catalogue is [`fleet::rogue`]), to show that every
-//! receiver rejects them.
+//! `fleet-rogue`: a fault-injection tool that joins a run's bus and carries out one attack on
+//! it (the catalogue is [`fleet::rogue`]), to show that no receiver is fooled.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -26,6 +25,9 @@ struct Args {
     /// Keep sending for this many wall seconds.
     #[arg(long, default_value_t = 3.0)]
     seconds: f64,
+    /// What to send (see `fleet::rogue`); `squat` takes the run's name before the run.
+    #[arg(long, value_enum, default_value = "malformed")]
+    attack: fleet::rogue::Attack,
 }
 
 fn main() -> ExitCode {
@@ -36,10 +38,18 @@ fn main() -> ExitCode {
     };
     let sent = fleet::runtime::load_scenario(args.config.as_deref())
         .map_err(fleet::runtime::RuntimeError::from)
-        .and_then(|s| fleet::rogue::attack(&args.run, args.run_dir.as_deref(), &s, args.seconds));
+        .and_then(|s| {
+            fleet::rogue::attack(
+                &args.run,
+                args.run_dir.as_deref(),
+                &s,
+                args.attack,
+                args.seconds,
+            )
+        });
     match sent {
-        Ok(sent) => {
-            eprintln!("fleet-rogue: sent {sent} hostile messages");
+        Ok(outcome) => {
+            eprintln!("fleet-rogue: {outcome}");
             ExitCode::SUCCESS
         }
         Err(e) => {

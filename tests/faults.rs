@@ -1,72 +1,16 @@
 //! Faults with real processes: robots killed (SIGKILL) while planning and while moving, two at
 //! once, the same one twice, with and without restarts; robots paused (SIGSTOP/SIGCONT) for
-//! less and for more than the failure timeout; the simulator killed; the supervisor killed; a
-//! rogue publisher; two runs of one config at once. Every test runs in its own run namespace
+//! less and for more than the failure timeout; the simulator killed; the supervisor killed; two
+//! runs of one config at once (forged messages are tests/trust.rs'). Every test runs in its own run namespace
 //! and waits for conditions (log lines, processes) with generous deadlines, never for a fixed
 //! time; a guard kills every process of the run and removes its files, also on failure.
 
-use std::process::Command;
 use std::time::Duration;
 
 use fleet::bus::RunNamespace;
 
 mod common;
-use common::{repo, signal, Run, DEADLINE};
-
-const FLEET_ROGUE: &str = env!("CARGO_BIN_EXE_fleet-rogue");
-
-const CITY: &str = "configs/random-32-32-10-32.toml";
-/// The simulator's info lines say who was declared lost and why; the rest only warnings.
-const LOG_FILTER: &str = "warn,fleet::runtime::sim=info";
-
-/// How the fault tests start a run: a config of the repository at a speed, the summary in
-/// the run's directory, the simulator's log lines, and `env`.
-trait FaultRun {
-    fn up(&mut self, config: &str, speed: &str, extra: &[&str], env: &[(&str, &str)]);
-}
-
-impl FaultRun for Run {
-    fn up(&mut self, config: &str, speed: &str, extra: &[&str], env: &[(&str, &str)]) {
-        let config = repo(config);
-        let summary = self.file("summary.json");
-        let mut args = vec![
-            config.to_str().unwrap(),
-            "--speed",
-            speed,
-            "--summary",
-            summary.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        let mut env = env.to_vec();
-        env.push(("RUST_LOG", LOG_FILTER));
-        self.start(&args, &env);
-    }
-}
-
-fn ids(value: &serde_json::Value) -> Vec<u64> {
-    value
-        .as_array()
-        .map(|a| a.iter().filter_map(|v| v.as_u64()).collect())
-        .unwrap_or_default()
-}
-
-fn detail(summary: &serde_json::Value, id: usize, key: &str) -> u64 {
-    summary["details"][id - 1][key].as_u64().unwrap()
-}
-
-/// 0 collisions and the robots in `lost` lost, every other robot at its goal.
-fn assert_outcome(run: &Run, summary: &serde_json::Value, lost: &[u64]) {
-    let log = run.log();
-    assert_eq!(summary["collisions"], 0, "collisions; log:\n{log}");
-    let robots = summary["robots"].as_u64().unwrap();
-    assert_eq!(ids(&summary["lost"]), lost, "lost robots; log:\n{log}");
-    assert_eq!(
-        summary["reached"].as_u64().unwrap(),
-        robots - lost.len() as u64,
-        "every robot that is not lost reaches its goal; log:\n{log}"
-    );
-    assert_eq!(ids(&summary["unreachable"]), Vec::<u64>::new());
-}
+use common::{assert_outcome, detail, signal, FaultRun, Run, CITY, DEADLINE};
 
 #[test]
 fn a_robot_killed_while_the_robots_below_it_wait_for_its_path_is_planned_around() {
@@ -269,50 +213,6 @@ fn robots_and_simulator_finish_the_run_without_the_supervisor() {
 }
 
 #[test]
-fn a_rogue_publisher_is_rejected_by_every_receiver() {
-    let mut run = Run::new("rogue");
-    let config = repo("configs/maze1.toml");
-    run.up("configs/maze1.toml", "4", &[], &[]);
-    // Every robot is known to the simulator by then (and drives its own body).
-    run.wait_for_event("of every robot planned", |_| {
-        run.robots_with("planned").len() == 3
-    });
-    let rogue = Command::new(FLEET_ROGUE)
-        .args(["--run", &run.name, "--config"])
-        .arg(&config)
-        .args(["--seconds", "4"])
-        .env("FLEET_RUN_DIR", &run.base)
-        .output()
-        .unwrap();
-    assert!(
-        rogue.status.success(),
-        "{}",
-        String::from_utf8_lossy(&rogue.stderr)
-    );
-    let code = run.wait().code().unwrap_or(-1);
-    let summary = run.summary();
-    assert_outcome(&run, &summary, &[]);
-    assert_eq!(code, 0, "log:\n{}", run.log());
-    let log = run.log();
-    for expected in [
-        "dropped an invalid message",
-        "is not one of the run's robots",
-        "off the map or on a wall",
-        "jumps between steps",
-        "cells but",
-        "unknown phase",
-        "a world sample from a second world publisher",
-    ] {
-        assert!(log.contains(expected), "no `{expected}` in the log:\n{log}");
-    }
-    assert_eq!(
-        detail(&summary, 1, "times_lost"),
-        0,
-        "nobody was fooled into a replan"
-    );
-}
-
-#[test]
 fn two_runs_of_one_config_at_once_do_not_see_each_other() {
     let mut a = Run::new("twins-a");
     let mut b = Run::new("twins-b");
@@ -330,42 +230,4 @@ fn two_runs_of_one_config_at_once_do_not_see_each_other() {
             "log:\n{log}"
         );
     }
-}
-
-/// DESIGN.md (trust): a run's folder and shared memory are its user's alone. A robot process
-/// of another Unix user (`nobody`) that names the run and the robot of a live driver cannot
-/// join: it cannot read the run's secret nor open its iceoryx2 files, says so in one line and
-/// exits, and the run goes on untouched. Running a process as another user takes root, which
-/// CI has; without it there is no second user to try.
-#[test]
-fn a_process_of_another_user_cannot_join_a_run() {
-    use std::os::unix::process::CommandExt;
-    if !rustix::process::geteuid().is_root() {
-        eprintln!("a_process_of_another_user_cannot_join_a_run: not root, no second user to run");
-        return;
-    }
-    let mut run = Run::new("other-user");
-    run.up("configs/maze1.toml", "2", &["--restart", "never"], &[]);
-    run.wait_until_moving();
-    let out = Command::new(env!("CARGO_BIN_EXE_fleet-robot"))
-        .args(["--run", &run.name, "--config"])
-        .arg(repo("configs/maze1.toml"))
-        .args(["--id", "1"])
-        .env("FLEET_RUN_DIR", &run.base)
-        .uid(65534)
-        .gid(65534)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "it joined: {stderr}");
-    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
-    assert!(
-        stderr.contains("Permission denied") || stderr.contains("not this user's"),
-        "{stderr}"
-    );
-    let code = run.wait().code().unwrap_or(-1);
-    let summary = run.summary();
-    assert_outcome(&run, &summary, &[]);
-    assert_eq!(code, 0, "log:\n{}", run.log());
-    assert_eq!(detail(&summary, 1, "times_lost"), 0);
 }

@@ -119,8 +119,8 @@ pub struct SimResult {
     pub unreachable: Vec<usize>,
     /// Robots (1-based) that ended the run lost.
     pub lost: Vec<usize>,
-    /// Robots (1-based) whose bodies stood on their goal cells at the end: who arrived, as
-    /// the simulator sees it.
+    /// Robots (1-based) whose bodies stood still on their goal cells at the end: who
+    /// arrived, as the simulator sees it.
     pub on_goal: Vec<usize>,
     /// Planning rounds after the first: repair rounds, and every replan after a loss.
     pub replans: u32,
@@ -848,7 +848,8 @@ impl<'b> Simulator<'b> {
                     );
                     self.robots[r].told_false_arrival = true;
                 }
-                on_goal
+                // And stopped there: a body still settling on its goal has not arrived.
+                self.reached(r)
             } else {
                 t.is_done(generation)
             };
@@ -1070,6 +1071,12 @@ impl<'b> Simulator<'b> {
         }
     }
 
+    /// Whether robot `r`'s body has reached its goal: it stands on its goal cell (within a
+    /// quarter cell of its centre) and stands still.
+    fn reached(&self, r: usize) -> bool {
+        self.on_goal(r) && self.world.is_at_rest(r)
+    }
+
     /// Whether robot `r`'s body stands on its goal cell (within a quarter cell of its centre).
     fn on_goal(&self, r: usize) -> bool {
         let s = self.scenario;
@@ -1106,7 +1113,7 @@ impl<'b> Simulator<'b> {
                 .filter(|&r| self.robots[r].lost)
                 .map(|r| r + 1)
                 .collect(),
-            on_goal: (0..n).filter(|&r| self.on_goal(r)).map(|r| r + 1).collect(),
+            on_goal: (0..n).filter(|&r| self.reached(r)).map(|r| r + 1).collect(),
             replans: self.replans,
             generations: self.generation,
             robots: self

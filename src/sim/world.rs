@@ -30,6 +30,10 @@ impl Default for SimSettings {
     }
 }
 
+/// A body slower than this fraction of its top speed and top turn rate stands still
+/// ([`World::is_at_rest`]): the tracker holding a body on its cell commands no more.
+pub const AT_REST_FRACTION: f64 = 0.05;
+
 #[derive(Debug, Clone)]
 struct RobotBody {
     /// The wheel speeds in force (after the motor limit and the watchdog).
@@ -173,6 +177,17 @@ impl World {
     /// The wheel speeds in force for a robot (zero while the watchdog holds it).
     pub fn wheels(&self, robot: usize) -> Option<WheelSpeeds> {
         self.robots.get(robot).map(|r| r.wheels)
+    }
+
+    /// Whether a robot's body stands still: the wheels in force move it at most
+    /// [`AT_REST_FRACTION`] of the top speed and turn it at most that fraction of the top
+    /// turn rate. Part of what "reached" means: a body passing over its goal has not reached it.
+    pub fn is_at_rest(&self, robot: usize) -> bool {
+        self.robots.get(robot).is_some_and(|body| {
+            let (v_m_s, omega_rad_s) = self.drive.body_velocity(body.wheels);
+            v_m_s.abs() <= AT_REST_FRACTION * self.drive.top_speed_m_s()
+                && omega_rad_s.abs() <= AT_REST_FRACTION * self.drive.top_turn_rate_rad_s()
+        })
     }
 
     /// True while the watchdog holds the robot stopped.
@@ -460,6 +475,21 @@ mod tests {
         );
         assert_eq!((w.time_s(), w.tick(), w.collisions()), (0.0, 0, 0));
         assert!((w.min_clearance_m() - (3.0 - 0.6)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_body_is_at_rest_only_while_its_wheels_barely_turn() {
+        let mut w = world(&corridor(&[1, 4], ""));
+        assert!(w.is_at_rest(0), "a body that was never driven");
+        let drive = DiffDrive::from(&crate::control::BodyParams::default());
+        let top = drive.top_speed_m_s();
+        run(&mut w, &[straight(0.5 * top), straight(0.01 * top)], 0.1);
+        assert!(!w.is_at_rest(0), "driving at half speed");
+        assert!(w.is_at_rest(1), "creeping at 1 % of the top speed");
+        let spin = drive.wheels_for(0.0, 0.5 * drive.top_turn_rate_rad_s());
+        run(&mut w, &[spin, WheelSpeeds::STOP], 0.1);
+        assert!(!w.is_at_rest(0), "turning in place");
+        assert!(!w.is_at_rest(7), "no such robot");
     }
 
     #[test]

@@ -382,3 +382,59 @@ impl Drop for Run {
         let _ = std::fs::remove_dir_all(&self.base);
     }
 }
+
+// What the fault and trust tests share: a run of a repository config, and its outcome.
+
+/// 32 robots on random-32-32-10: enough traffic for a fault to meet.
+pub const CITY: &str = "configs/random-32-32-10-32.toml";
+/// The simulator's info lines say who was declared lost and why; the rest only warnings.
+pub const LOG_FILTER: &str = "warn,fleet::runtime::sim=info";
+
+/// How the fault tests start a run: a config of the repository at a speed, the summary in
+/// the run's directory, the simulator's log lines, and `env`.
+pub trait FaultRun {
+    fn up(&mut self, config: &str, speed: &str, extra: &[&str], env: &[(&str, &str)]);
+}
+
+impl FaultRun for Run {
+    fn up(&mut self, config: &str, speed: &str, extra: &[&str], env: &[(&str, &str)]) {
+        let config = repo(config);
+        let summary = self.file("summary.json");
+        let mut args = vec![
+            config.to_str().unwrap(),
+            "--speed",
+            speed,
+            "--summary",
+            summary.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let mut env = env.to_vec();
+        env.push(("RUST_LOG", LOG_FILTER));
+        self.start(&args, &env);
+    }
+}
+
+pub fn ids(value: &serde_json::Value) -> Vec<u64> {
+    value
+        .as_array()
+        .map(|a| a.iter().filter_map(|v| v.as_u64()).collect())
+        .unwrap_or_default()
+}
+
+pub fn detail(summary: &serde_json::Value, id: usize, key: &str) -> u64 {
+    summary["details"][id - 1][key].as_u64().unwrap()
+}
+
+/// 0 collisions and the robots in `lost` lost, every other robot at its goal.
+pub fn assert_outcome(run: &Run, summary: &serde_json::Value, lost: &[u64]) {
+    let log = run.log();
+    assert_eq!(summary["collisions"], 0, "collisions; log:\n{log}");
+    let robots = summary["robots"].as_u64().unwrap();
+    assert_eq!(ids(&summary["lost"]), lost, "lost robots; log:\n{log}");
+    assert_eq!(
+        summary["reached"].as_u64().unwrap(),
+        robots - lost.len() as u64,
+        "every robot that is not lost reaches its goal; log:\n{log}"
+    );
+    assert_eq!(ids(&summary["unreachable"]), Vec::<u64>::new());
+}
