@@ -31,6 +31,7 @@ struct Args {
 }
 
 fn run_robot(args: Args) -> Result<ExitCode, (usize, RuntimeError)> {
+    fleet::runtime::limits::explain_bus_errors(&format!("fleet-robot {}", args.id));
     let options = RobotOptions {
         run: args.run,
         run_dir: args.run_dir,
@@ -51,7 +52,7 @@ fn main() -> ExitCode {
     match fleet::cli::parse_args::<Args>("fleet-robot").map(run_robot) {
         Ok(Ok(code)) | Err(code) => code,
         Ok(Err((id, e))) => {
-            let line = fleet::runtime::error_chain(&e);
+            let line = fleet::runtime::failure_line(&e);
             fleet::output::eprint_line(&format!("fleet-robot {id}: {line}"));
             ExitCode::from(e.exit_code())
         }

@@ -8,7 +8,7 @@ use std::time::Duration;
 use clap::Parser;
 use fleet::cli::args::{Positive, Seconds};
 use fleet::runtime::sim::{run, SimOptions};
-use fleet::runtime::{error_chain, RuntimeError};
+use fleet::runtime::{failure_line, RuntimeError};
 
 #[derive(Parser)]
 #[command(name = "fleet-sim", version, about = "The simulator of a fleet run")]
@@ -72,10 +72,11 @@ fn run_sim(args: Args) -> Result<ExitCode, RuntimeError> {
 
 fn main() -> ExitCode {
     fleet::cli::init_logging();
+    fleet::runtime::limits::explain_bus_errors("fleet-sim");
     match fleet::cli::parse_args::<Args>("fleet-sim").map(run_sim) {
         Ok(Ok(code)) | Err(code) => code,
         Ok(Err(e)) => {
-            fleet::output::eprint_line(&format!("fleet-sim: {}", error_chain(&e)));
+            fleet::output::eprint_line(&format!("fleet-sim: {}", failure_line(&e)));
             ExitCode::from(e.exit_code())
         }
     }

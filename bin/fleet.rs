@@ -46,7 +46,11 @@ fn main() -> ExitCode {
     match cli::parse_args::<Cli>("fleet").map(run) {
         Ok(Ok(code)) | Err(code) => code,
         Ok(Err(e)) => {
-            fleet::output::eprint_line(&format!("fleet: {e}"));
+            let line = match &e {
+                CliError::Run(e) => fleet::runtime::failure_line(e),
+                e => e.to_string(),
+            };
+            fleet::output::eprint_line(&format!("fleet: {line}"));
             ExitCode::from(e.exit_code())
         }
     }

@@ -310,3 +310,102 @@ fn a_process_of_another_user_cannot_join_a_run() {
     assert_eq!(code, 0, "log:\n{}", run.log());
     assert_eq!(detail(&summary, 1, "times_lost"), 0);
 }
+
+/// Limits say so: a robot process under a file limit it cannot raise refuses at once, in one
+/// line naming the limit and the fix, and so does `fleet up` for a fleet whose simulator
+/// would not fit under it.
+#[test]
+fn a_file_limit_too_low_for_the_run_is_named_with_its_fix() {
+    let run = Run::new("file-limit");
+    // `ulimit -n` in sh sets the soft and the hard limit: no raising past it.
+    let under_limit = |limit: &str, args: &[&str]| {
+        let out = Command::new("sh")
+            .arg("-c")
+            .arg(format!("ulimit -n {limit} && exec \"$0\" \"$@\""))
+            .args(args)
+            .env("FLEET_RUN_DIR", &run.base)
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).to_string(),
+        )
+    };
+    let robot = env!("CARGO_BIN_EXE_fleet-robot");
+    let (code, stderr) = under_limit("40", &[robot, "--run", &run.name, "--id", "1"]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains("open files") && stderr.contains("the limit is 40"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("ulimit -n"), "{stderr}");
+    let config = repo(CITY);
+    let (code, stderr) = under_limit(
+        "100",
+        &[FLEET, "up", config.to_str().unwrap(), "--run", &run.name],
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains("32 robots need about") && stderr.contains("the limit is 100"),
+        "{stderr}"
+    );
+}
+
+/// Limits say so: /dev/shm filled up while the robots move (in a mount namespace of the
+/// test's own, a 16 MB /dev/shm that the run fits in). The robot killed then, and any other
+/// whose shared memory can no longer be backed, dies saying which limit (SIGBUS or ENOSPC);
+/// the supervisor explains the SIGBUS once; the run ends by itself, without collisions.
+/// Mounting takes root, which CI has.
+#[test]
+fn a_dev_shm_that_fills_up_mid_run_is_named() {
+    if !rustix::process::geteuid().is_root() {
+        eprintln!("a_dev_shm_that_fills_up_mid_run_is_named: not root, cannot mount a /dev/shm");
+        return;
+    }
+    let mut run = Run::new("shm-full");
+    run.up_under(
+        &[
+            "unshare",
+            "-m",
+            "sh",
+            "-c",
+            "mount -t tmpfs -o size=16M tmpfs /dev/shm && exec \"$0\" \"$@\"",
+        ],
+        CITY,
+        "5",
+        &[],
+        &[],
+    );
+    run.wait_until_moving();
+    let up = run.child.as_ref().unwrap().id().to_string();
+    let fill = Command::new("nsenter")
+        .args(["-t", &up, "-m", "sh", "-c"])
+        .arg("dd if=/dev/zero of=/dev/shm/filler bs=64k 2>/dev/null; df -k /dev/shm")
+        .output()
+        .unwrap();
+    let df = String::from_utf8_lossy(&fill.stdout);
+    assert!(df.contains("100%"), "/dev/shm not full: {df}");
+    signal(run.robot_pid(2), libc::SIGKILL);
+    let code = run.wait().code().unwrap_or(-1);
+    let log = run.log();
+    assert_ne!(code, 0, "log:\n{log}");
+    assert!(
+        log.contains("fleet-robot 2: SIGBUS: shared memory could not be backed")
+            || log.contains("fleet-robot 2: cannot") && log.contains("/dev/shm is full (ENOSPC"),
+        "log:\n{log}"
+    );
+    let robot_bus_error = log
+        .lines()
+        .any(|l| l.starts_with("fleet-robot ") && l.contains(": SIGBUS: shared memory"));
+    if robot_bus_error {
+        assert!(
+            log.contains("a robot process died of SIGBUS"),
+            "log:\n{log}"
+        );
+    }
+    let summary = run.summary();
+    assert_eq!(summary["collisions"], 0, "log:\n{log}");
+    assert!(run.wait_for_no_processes(std::time::Duration::from_secs(30)));
+}

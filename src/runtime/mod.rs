@@ -77,6 +77,19 @@ impl RuntimeError {
     }
 }
 
+/// The last line of a runtime process that failed with `e`: the error and its causes, and,
+/// where the machine's limits are why (open files, /dev/shm), which limit and the fix.
+pub fn failure_line(e: &RuntimeError) -> String {
+    let line = error_chain(e);
+    match e {
+        RuntimeError::Scenario(_) | RuntimeError::Usage(_) | RuntimeError::Limit(_) => line,
+        _ => match limits::exhausted() {
+            Some(limit) => format!("{line}: {limit}"),
+            None => line,
+        },
+    }
+}
+
 /// An error and every error below it, as one line (`what: why: why`).
 pub fn error_chain(e: &dyn std::error::Error) -> String {
     let mut line = e.to_string();

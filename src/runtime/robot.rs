@@ -62,6 +62,7 @@ pub fn run(options: &RobotOptions) -> Result<u8, RuntimeError> {
     let mut agent = Agent::new(&scenario, options.id, incarnation)
         .map_err(|e| RuntimeError::Usage(e.to_string()))?;
     agent.prepare();
+    super::limits::raise_robot_file_limit()?;
     let (ns, config) = enter_run(&options.run, options.run_dir.as_deref())?;
     let proof = crate::protocol::admission::proof(&ns.secret()?, options.id as u32, incarnation);
     let shape = RunShape::new(scenario.robots.len(), &scenario.grid);

@@ -93,8 +93,21 @@ impl Run {
     /// Starts `fleet up ARGS --run NAME --events <run dir>/events.jsonl` in this run's
     /// directory, with `env`.
     pub fn start(&mut self, args: &[&str], env: &[(&str, &str)]) {
+        self.start_under(&[], args, env);
+    }
+
+    /// [`Run::start`] with `fleet up` run by the command `wrapper` (say `unshare -m sh -c
+    /// ...`), which must end by exec'ing its arguments.
+    pub fn start_under(&mut self, wrapper: &[&str], args: &[&str], env: &[(&str, &str)]) {
         let log = std::fs::File::create(self.file("up.log")).unwrap();
-        let mut cmd = Command::new(FLEET);
+        let mut cmd = match wrapper {
+            [] => Command::new(FLEET),
+            [program, rest @ ..] => {
+                let mut cmd = Command::new(program);
+                cmd.args(rest).arg(FLEET);
+                cmd
+            }
+        };
         cmd.arg("up")
             .args(args)
             .args(["--run", &self.name])
@@ -393,11 +406,30 @@ pub const LOG_FILTER: &str = "warn,fleet::runtime::sim=info";
 /// How the fault tests start a run: a config of the repository at a speed, the summary in
 /// the run's directory, the simulator's log lines, and `env`.
 pub trait FaultRun {
-    fn up(&mut self, config: &str, speed: &str, extra: &[&str], env: &[(&str, &str)]);
+    fn up(&mut self, config: &str, speed: &str, extra: &[&str], env: &[(&str, &str)]) {
+        self.up_under(&[], config, speed, extra, env);
+    }
+
+    /// [`FaultRun::up`] with `fleet up` started by `wrapper` (see [`Run::start_under`]).
+    fn up_under(
+        &mut self,
+        wrapper: &[&str],
+        config: &str,
+        speed: &str,
+        extra: &[&str],
+        env: &[(&str, &str)],
+    );
 }
 
 impl FaultRun for Run {
-    fn up(&mut self, config: &str, speed: &str, extra: &[&str], env: &[(&str, &str)]) {
+    fn up_under(
+        &mut self,
+        wrapper: &[&str],
+        config: &str,
+        speed: &str,
+        extra: &[&str],
+        env: &[(&str, &str)],
+    ) {
         let config = repo(config);
         let summary = self.file("summary.json");
         let mut args = vec![
@@ -410,7 +442,7 @@ impl FaultRun for Run {
         args.extend_from_slice(extra);
         let mut env = env.to_vec();
         env.push(("RUST_LOG", LOG_FILTER));
-        self.start(&args, &env);
+        self.start_under(wrapper, &args, &env);
     }
 }
 
