@@ -47,15 +47,22 @@ pub(super) fn take<S: iceoryx2::service::Service>(config: &Config) -> NodeCensus
 /// killed robot is found within that, with 1000 robots as with 10, where listing iceoryx2's
 /// nodes costs about 0.12 ms a node.
 pub fn process_alive(pid: u32) -> bool {
+    process_state(pid).is_some_and(|state| state != 'Z' && state != 'X')
+}
+
+/// Whether process `pid` is runnable: running, or ready and waiting for a CPU (state `R`).
+/// A silent process in that state is starved of CPU, not paused (`T`) nor hung asleep.
+pub fn process_runnable(pid: u32) -> bool {
+    process_state(pid) == Some('R')
+}
+
+/// The state letter of process `pid` in /proc (`R`, `S`, `D`, `T`, `Z`, ...).
+fn process_state(pid: u32) -> Option<char> {
     if pid == 0 {
-        return false;
+        return None;
     }
-    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
-        // The state follows the command name, which is in parentheses and may hold spaces.
-        Ok(stat) => stat
-            .rsplit_once(')')
-            .and_then(|(_, rest)| rest.split_whitespace().next())
-            .is_some_and(|state| state != "Z" && state != "X"),
-        Err(_) => false,
-    }
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // The state follows the command name, which is in parentheses and may hold spaces.
+    let (_, rest) = stat.rsplit_once(')')?;
+    rest.split_whitespace().next()?.chars().next()
 }

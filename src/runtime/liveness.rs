@@ -5,6 +5,34 @@ use std::time::{Duration, Instant};
 
 pub use crate::bus::process_alive;
 
+/// A silent driver whose process is runnable (waiting for a CPU) is starved, not paused or
+/// hung: on a loaded host hundreds of processes share a few cores, and a robot in a run
+/// without a fault went unheard past the failure timeout, was declared lost and planned
+/// around. Its silence is a loss only after this many failure timeouts.
+pub const STARVED_TIMEOUTS: u32 = 5;
+
+/// What the process check says of a driver's process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProcessCheck {
+    /// Dead, or no such process.
+    Gone,
+    /// Running, or ready to run and waiting for a CPU.
+    Runnable,
+    /// Asleep or stopped.
+    Idle,
+}
+
+/// Looks at process `pid` in /proc.
+pub fn check_process(pid: u32) -> ProcessCheck {
+    if !process_alive(pid) {
+        ProcessCheck::Gone
+    } else if crate::bus::process_runnable(pid) {
+        ProcessCheck::Runnable
+    } else {
+        ProcessCheck::Idle
+    }
+}
+
 /// How long silence may last.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Silence {
@@ -53,14 +81,14 @@ pub struct Liveness {
 
 impl Liveness {
     /// Whether robot `heard` is lost at `now` (heard up to `heard_by`, when the pass began to
-    /// receive), with `running` whether the clock runs, and `alive` the process check.
+    /// receive), with `running` whether the clock runs, and `process` the process check.
     pub fn verdict(
         &self,
         heard: &Heard,
         now: Instant,
         heard_by: Instant,
         running: bool,
-        alive: &dyn Fn(u32) -> bool,
+        process: &dyn Fn(u32) -> ProcessCheck,
     ) -> Option<LossCause> {
         if heard.lost {
             return None;
@@ -71,7 +99,8 @@ impl Liveness {
                 heard.last_heard.is_none() && now.saturating_duration_since(self.started) > grace;
             return never.then_some(LossCause::NeverAnnounced);
         }
-        if !alive(heard.owner) {
+        let check = process(heard.owner);
+        if check == ProcessCheck::Gone {
             return Some(LossCause::ProcessDied);
         }
         let limit = if running {
@@ -82,7 +111,8 @@ impl Liveness {
         let silent = heard
             .last_heard
             .map_or(Duration::ZERO, |h| heard_by.saturating_duration_since(h));
-        (silent > limit).then_some(LossCause::Silent(silent))
+        let starved = check == ProcessCheck::Runnable && silent <= limit * STARVED_TIMEOUTS;
+        (silent > limit && !starved).then_some(LossCause::Silent(silent))
     }
 }
 
@@ -101,7 +131,12 @@ mod tests {
             },
             started: t0,
         };
-        let alive = |pid: u32| pid != 13;
+        // 13 is dead, 7 waits for a CPU, the others sleep.
+        let alive = |pid: u32| match pid {
+            13 => ProcessCheck::Gone,
+            7 => ProcessCheck::Runnable,
+            _ => ProcessCheck::Idle,
+        };
         let heard = |owner, at| Heard {
             owner,
             lost: false,
@@ -119,6 +154,15 @@ mod tests {
         assert_eq!(
             l.verdict(&heard(5, 0), s(3000), s(3000), true, &alive),
             Some(LossCause::Silent(Duration::from_secs(3)))
+        );
+        // Starved of CPU: silence is a loss only after five failure timeouts.
+        assert_eq!(
+            l.verdict(&heard(7, 0), s(9000), s(9000), true, &alive),
+            None
+        );
+        assert_eq!(
+            l.verdict(&heard(7, 0), s(10_500), s(10_500), true, &alive),
+            Some(LossCause::Silent(Duration::from_millis(10_500)))
         );
         // Silence counts up to the moment the pass began to receive.
         assert_eq!(
@@ -145,6 +189,24 @@ mod tests {
     #[test]
     fn this_process_is_alive_and_a_pid_that_is_not_there_is_not() {
         assert!(process_alive(std::process::id()));
+        assert_ne!(check_process(std::process::id()), ProcessCheck::Gone);
+        assert_eq!(check_process(u32::MAX), ProcessCheck::Gone);
+        // A busy loop is always runnable; a sleeper is not.
+        let mut busy = std::process::Command::new("sh")
+            .args(["-c", "while :; do :; done"])
+            .spawn()
+            .unwrap();
+        let mut sleeper = std::process::Command::new("sleep").arg("30").spawn().unwrap();
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while check_process(sleeper.id()) != ProcessCheck::Idle && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert_eq!(check_process(busy.id()), ProcessCheck::Runnable);
+        assert_eq!(check_process(sleeper.id()), ProcessCheck::Idle);
+        for child in [&mut busy, &mut sleeper] {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
         assert!(!process_alive(0));
         assert!(!process_alive(u32::MAX));
     }

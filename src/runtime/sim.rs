@@ -29,10 +29,8 @@ use crate::protocol::{
 use crate::schedule::{body_cells, ScheduleHost};
 use crate::sim::{write_trace, SimSettings, TraceRecorder, World, DEFAULT_FRAME_INTERVAL_S};
 
-use super::liveness::{Heard, LossCause};
-use super::{
-    enter_run, load_scenario, process_alive, Liveness, Pace, Rejections, RuntimeError, Silence,
-};
+use super::liveness::{check_process, Heard, LossCause};
+use super::{enter_run, load_scenario, Liveness, Pace, Rejections, RuntimeError, Silence};
 
 const HOLD_PUBLISH: Duration = Duration::from_millis(100);
 /// After the run is over, the last sample is re-sent this long so that every process sees it.
@@ -683,7 +681,7 @@ impl<'b> Simulator<'b> {
         for (r, t) in self.robots.iter().enumerate() {
             let verdict = self
                 .liveness
-                .verdict(&t.heard(), now, heard_by, running, &process_alive);
+                .verdict(&t.heard(), now, heard_by, running, &check_process);
             if let Some(cause) = verdict {
                 losses.push((r, cause));
             }
@@ -868,30 +866,43 @@ impl<'b> Simulator<'b> {
             return false;
         }
         let now_s = self.world.time_s();
-        let driving =
-            |t: &Tracked| t.owner != 0 && !t.lost && t.phase().is_some_and(|p| !p.is_final());
+        // The clock waits for every robot that drives its body: one that follows its plan,
+        // and one that is done (arrived, or without a path) while its body still moves.
+        let world = &self.world;
+        let driving = |r: usize, t: &Tracked| {
+            t.owner != 0
+                && !t.lost
+                && (t.phase().is_some_and(|p| !p.is_final()) || !world.is_at_rest(r))
+        };
         let all_answered = self
             .robots
             .iter()
-            .all(|t| !driving(t) || t.answered_s >= now_s - 1e-9);
+            .enumerate()
+            .all(|(r, t)| !driving(r, t) || t.answered_s >= now_s - 1e-9);
         let since_step = self.last_step.elapsed();
         let grace = self.options.failure_timeout.max(LOCKSTEP_GRACE_MIN);
         if !all_answered && since_step < grace {
             return false;
         }
-        // A driving robot that has not answered within the grace (paused or hung) must not
-        // drive on its old command: its wheels stop for this tick.
-        for r in 0..self.robots.len() {
-            let t = &self.robots[r];
-            if driving(t) && t.answered_s < now_s - 1e-9 {
-                tracing::warn!(
-                    robot = r + 1,
-                    waited_s = since_step.as_secs_f64(),
-                    "no wheel command within the lockstep grace; the clock goes on \
-                     with this robot's wheels stopped"
-                );
-                self.world.stop(r);
-            }
+        // A driving robot that has not answered within the grace (paused, hung, or starved
+        // of CPU) must not drive on its old command: its wheels stop for this tick. (An
+        // arrived robot's body still settling on its goal was not waited for once, and,
+        // driven on its last command while its process waited for a CPU, ran 0.3 m past the
+        // goal into a wall.)
+        let late: Vec<usize> = (0..self.robots.len())
+            .filter(|&r| {
+                let t = &self.robots[r];
+                driving(r, t) && t.answered_s < now_s - 1e-9
+            })
+            .collect();
+        for r in late {
+            tracing::warn!(
+                robot = r + 1,
+                waited_s = since_step.as_secs_f64(),
+                "no wheel command within the lockstep grace; the clock goes on \
+                 with this robot's wheels stopped"
+            );
+            self.world.stop(r);
         }
         self.last_step = Instant::now();
         self.pace.ticked(self.last_step);
