@@ -90,6 +90,31 @@ fn assert_untouched(run: &mut Run, expected: &[&str]) -> serde_json::Value {
     summary
 }
 
+/// `attack` on a run of [`CITY`] from the moment a robot moves to the run's end.
+fn attack_while_moving(test: &str, attack: &str) -> (Run, Account) {
+    let mut run = Run::new(test);
+    run.up(CITY, "10", &[], &[]);
+    run.wait_until_moving();
+    let account = Rogue::start(&run, CITY, attack, "120").finish();
+    (run, account)
+}
+
+/// `attack` on a run of [`CITY`] (with its trace) from the moment robot 4 has published its
+/// path, while robot 5 holds its turn for 2 s, to the run's end.
+fn attack_while_planning(test: &str, attack: &str) -> (Run, Account) {
+    let mut run = Run::new(test);
+    let trace = run.file("run.trace");
+    run.up(
+        CITY,
+        "10",
+        &["--trace", trace.to_str().unwrap()],
+        &[("FLEET_FAULT_DELAY_PLANNING", "5:2")],
+    );
+    run.wait_for_robot_event("published", 4);
+    let account = Rogue::start(&run, CITY, attack, "120").finish();
+    (run, account)
+}
+
 fn city_paths() -> Vec<Vec<[u32; 2]>> {
     planned_paths(&[repo(CITY).to_str().unwrap()])
 }
@@ -124,11 +149,7 @@ fn malformed_messages_are_rejected_by_every_receiver() {
 /// and `fleet up` said "reached 32/32" with one body on its goal.
 #[test]
 fn copied_identities_claiming_arrival_fake_no_success() {
-    let mut run = Run::new("rogue-copied");
-    run.up(CITY, "10", &[], &[]);
-    run.wait_until_moving();
-    let rogue = Rogue::start(&run, CITY, "copied-identity", "120");
-    let account = rogue.finish();
+    let (mut run, account) = attack_while_moving("rogue-copied", "copied-identity");
     assert!(account.copied > 100, "{account:?}");
     let summary = assert_untouched(&mut run, &["from a process that may not drive it"]);
     assert_eq!(summary["reached"], 32);
@@ -138,11 +159,7 @@ fn copied_identities_claiming_arrival_fake_no_success() {
 /// throw the bodies at walls and at each other.
 #[test]
 fn forged_wheel_speeds_under_copied_identities_move_no_body() {
-    let mut run = Run::new("rogue-wheels");
-    run.up(CITY, "10", &[], &[]);
-    run.wait_until_moving();
-    let rogue = Rogue::start(&run, CITY, "forged-wheels", "120");
-    let account = rogue.finish();
+    let (mut run, account) = attack_while_moving("rogue-wheels", "forged-wheels");
     assert!(account.copied > 100, "{account:?}");
     assert_untouched(&mut run, &["from a process that may not drive it"]);
 }
@@ -152,17 +169,7 @@ fn forged_wheel_speeds_under_copied_identities_move_no_body() {
 /// the robots below would have planned around it and robot 5 driven another.
 #[test]
 fn phantom_paths_of_the_current_epoch_change_no_plan() {
-    let mut run = Run::new("rogue-phantom");
-    let trace = run.file("run.trace");
-    run.up(
-        CITY,
-        "10",
-        &["--trace", trace.to_str().unwrap()],
-        &[("FLEET_FAULT_DELAY_PLANNING", "5:2")],
-    );
-    run.wait_for_robot_event("published", 4);
-    let rogue = Rogue::start(&run, CITY, "current-epoch", "120");
-    let account = rogue.finish();
+    let (mut run, account) = attack_while_planning("rogue-phantom", "current-epoch");
     assert!(account.current > 100, "{account:?}");
     assert_untouched(&mut run, &["from a process that does not drive it"]);
     same_paths(&published_paths(&run, 32), &city_paths());
@@ -173,17 +180,7 @@ fn phantom_paths_of_the_current_epoch_change_no_plan() {
 /// past".
 #[test]
 fn impossible_epochs_lock_no_real_message_out() {
-    let mut run = Run::new("rogue-epochs");
-    let trace = run.file("run.trace");
-    run.up(
-        CITY,
-        "10",
-        &["--trace", trace.to_str().unwrap()],
-        &[("FLEET_FAULT_DELAY_PLANNING", "5:2")],
-    );
-    run.wait_for_robot_event("published", 4);
-    let rogue = Rogue::start(&run, CITY, "impossible-epochs", "120");
-    let account = rogue.finish();
+    let (mut run, account) = attack_while_planning("rogue-epochs", "impossible-epochs");
     assert!(account.copied > 10, "{account:?}");
     assert_untouched(
         &mut run,

@@ -196,7 +196,10 @@ mod tests {
             .args(["-c", "while :; do :; done"])
             .spawn()
             .unwrap();
-        let mut sleeper = std::process::Command::new("sleep").arg("30").spawn().unwrap();
+        let mut sleeper = std::process::Command::new("sleep")
+            .arg("30")
+            .spawn()
+            .unwrap();
         let deadline = Instant::now() + Duration::from_secs(30);
         while check_process(sleeper.id()) != ProcessCheck::Idle && Instant::now() < deadline {
             std::thread::sleep(Duration::from_millis(5));
