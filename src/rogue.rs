@@ -280,161 +280,193 @@ fn squat(
     Ok(outcome)
 }
 
-/// The message of `attack` for this cycle, made from what `watch` has seen; `None` while it
-/// has seen nothing to copy yet.
-fn craft(attack: Attack, watch: &Watch, scenario: &Scenario, cycle: usize) -> Option<Crafted> {
-    let n = watch.robots();
-    let header = watch.header?;
-    let r = cycle % n;
-    let body = watch.bodies[r];
-    let goal = WireCell::from_cell(scenario.robots[r].goal);
-    let here = body.cell;
-    // A driver's newest report, under its own process id and proof.
-    let copy = |r: usize| {
-        watch.copied[r].map(|report| RobotReport {
-            incarnation: watch.bodies[r].owner,
+/// What the rogue builds a message of: the hub's newest world sample, and what it copied.
+struct Material<'a> {
+    watch: &'a Watch,
+    header: WorldHeader,
+    cycle: usize,
+}
+
+impl Material<'_> {
+    /// The robot (0-based) this cycle's message is about: each in turn.
+    fn robot(&self) -> usize {
+        self.cycle % self.watch.robots()
+    }
+
+    /// Robot `r`'s driver's newest report, under the driver's process id and proof.
+    fn copy(&self, r: usize) -> Option<RobotReport> {
+        self.watch.copied[r].map(|report| RobotReport {
+            incarnation: self.watch.bodies[r].owner,
             heartbeat: report.heartbeat.wrapping_add(1_000),
             ..report
         })
-    };
-    let copied = |message| Crafted {
-        copied: true,
-        ..Crafted::plain(message)
-    };
-    let current_stamp = |robot: u32, len: u32, flags: PathFlags| PathHeader {
-        robot,
-        epoch: header.schedule_epoch,
-        len,
-        flags: flags.bits(),
-        generation: header.generation,
-        rejoin_base: header.schedule_seq,
-        version: header.schedule_version,
+    }
+
+    /// A path header for robot `r` with the run's current generation and epoch.
+    fn current_path(&self, r: usize, len: u32, flags: PathFlags) -> PathHeader {
+        PathHeader {
+            robot: r as u32 + 1,
+            epoch: self.header.schedule_epoch,
+            len,
+            flags: flags.bits(),
+            generation: self.header.generation,
+            rejoin_base: self.header.schedule_seq,
+            version: self.header.schedule_version,
+        }
+    }
+}
+
+impl Crafted {
+    fn copied(message: Message) -> Self {
+        Self {
+            copied: true,
+            ..Self::plain(message)
+        }
+    }
+}
+
+/// The message of `attack` for this cycle, made from what `watch` has seen; `None` while it
+/// has seen nothing to copy yet.
+fn craft(attack: Attack, watch: &Watch, scenario: &Scenario, cycle: usize) -> Option<Crafted> {
+    let m = Material {
+        watch,
+        header: watch.header?,
+        cycle,
     };
     match attack {
-        Attack::CopiedIdentity => {
-            let report = copy(r)?;
-            Some(copied(Message::Report(RobotReport {
-                phase: Phase::Arrived as u32,
-                step_reached: 10_000,
-                cell: goal,
-                generation: header.generation,
-                epoch: header.schedule_epoch,
-                flags: ReportFlags::empty().bits(),
-                ..report
-            })))
-        }
-        Attack::ForgedWheels => {
-            let report = copy(r)?;
-            let (left, right) = if cycle.is_multiple_of(2) {
-                (1_000.0, 1_000.0)
-            } else {
-                (1_000.0, -1_000.0)
-            };
-            Some(copied(Message::Report(RobotReport {
-                flags: report.flags | ReportFlags::WHEELS.bits(),
-                sim_time_s: header.sim_time_s,
-                left_rad_s: left,
-                right_rad_s: right,
-                ..report
-            })))
-        }
-        Attack::CurrentEpoch => {
-            // In turn: a path that holds the body where it stands, a "no path" record, and
-            // a report of the current epoch with the driver's copied identity.
-            let message = match cycle / n % 3 {
-                0 => Message::Path(
-                    current_stamp(r as u32 + 1, 3, PathFlags::empty()),
-                    vec![here; 3],
-                ),
-                1 => Message::Path(
-                    current_stamp(r as u32 + 1, 1, PathFlags::NO_PATH),
-                    vec![here],
-                ),
-                _ => Message::Report(RobotReport {
-                    phase: Phase::Planned as u32,
-                    generation: header.generation,
-                    epoch: header.schedule_epoch,
-                    ..copy(r)?
-                }),
-            };
-            let copied = matches!(message, Message::Report(_));
-            Some(Crafted {
-                message,
-                copied,
-                current: true,
-                rejoin: false,
-            })
-        }
-        Attack::ImpossibleEpochs => {
-            let far = [u32::MAX, header.generation.wrapping_add(1)][cycle / n % 2];
-            let message = match cycle / n % 3 {
-                0 => Message::Path(
-                    PathHeader {
-                        generation: far,
-                        epoch: u32::MAX,
-                        ..current_stamp(r as u32 + 1, 1, PathFlags::empty())
-                    },
-                    vec![here],
-                ),
-                1 => Message::Report(RobotReport {
-                    generation: far,
-                    epoch: u32::MAX,
-                    ..copy(r)?
-                }),
-                _ => Message::World(
-                    WorldHeader {
-                        generation: far,
-                        schedule_epoch: u32::MAX,
-                        schedule_seq: u32::MAX,
-                        tick: u64::MAX,
-                        sim_time_s: 1e9,
-                        ..header
-                    },
-                    watch
-                        .bodies
-                        .iter()
-                        .map(|b| RobotState {
-                            generation: far,
-                            epoch: u32::MAX,
-                            ..*b
-                        })
-                        .collect(),
-                ),
-            };
-            let copied = matches!(message, Message::Report(_));
-            Some(Crafted {
-                message,
-                copied,
-                current: false,
-                rejoin: false,
-            })
-        }
-        Attack::RejoinHijack => {
-            let lost: Vec<usize> = (0..n).filter(|&r| watch.bodies[r].is_lost()).collect();
-            let r = *lost.get(cycle % lost.len().max(1))?;
-            let here = watch.bodies[r].cell;
-            if cycle.is_multiple_of(2) {
-                Some(Crafted {
-                    rejoin: true,
-                    current: true,
-                    ..Crafted::plain(Message::Path(
-                        current_stamp(r as u32 + 1, 2, PathFlags::REJOIN),
-                        vec![here; 2],
-                    ))
-                })
-            } else {
-                // The dead driver's last words, under the rogue's own name: a restart's claim.
-                let report = watch.copied[r]?;
-                Some(copied(Message::Report(RobotReport {
-                    phase: Phase::Joining as u32,
-                    generation: header.generation,
-                    incarnation: own_incarnation(),
-                    ..report
-                })))
-            }
-        }
+        Attack::CopiedIdentity => copied_arrival(&m, scenario),
+        Attack::ForgedWheels => forged_wheels(&m),
+        Attack::CurrentEpoch => current_epoch(&m),
+        Attack::ImpossibleEpochs => impossible_epoch(&m),
+        Attack::RejoinHijack => rejoin_hijack(&m),
         Attack::Malformed | Attack::Flood | Attack::Squat => None,
     }
+}
+
+/// A driver's copied report saying "arrived, far along, on the goal".
+fn copied_arrival(m: &Material<'_>, scenario: &Scenario) -> Option<Crafted> {
+    let r = m.robot();
+    Some(Crafted::copied(Message::Report(RobotReport {
+        phase: Phase::Arrived as u32,
+        step_reached: 10_000,
+        cell: WireCell::from_cell(scenario.robots[r].goal),
+        generation: m.header.generation,
+        epoch: m.header.schedule_epoch,
+        flags: ReportFlags::empty().bits(),
+        ..m.copy(r)?
+    })))
+}
+
+/// A driver's copied report with wheel speeds full ahead, or spinning.
+fn forged_wheels(m: &Material<'_>) -> Option<Crafted> {
+    let report = m.copy(m.robot())?;
+    let (left, right) = if m.cycle.is_multiple_of(2) {
+        (1_000.0, 1_000.0)
+    } else {
+        (1_000.0, -1_000.0)
+    };
+    Some(Crafted::copied(Message::Report(RobotReport {
+        flags: report.flags | ReportFlags::WHEELS.bits(),
+        sim_time_s: m.header.sim_time_s,
+        left_rad_s: left,
+        right_rad_s: right,
+        ..report
+    })))
+}
+
+/// In turn: a path that holds the body where it stands, a "no path" record, and a copied
+/// report, all of the current generation and epoch.
+fn current_epoch(m: &Material<'_>) -> Option<Crafted> {
+    let r = m.robot();
+    let here = m.watch.bodies[r].cell;
+    let message = match m.cycle / m.watch.robots() % 3 {
+        0 => Message::Path(m.current_path(r, 3, PathFlags::empty()), vec![here; 3]),
+        1 => Message::Path(m.current_path(r, 1, PathFlags::NO_PATH), vec![here]),
+        _ => Message::Report(RobotReport {
+            phase: Phase::Planned as u32,
+            generation: m.header.generation,
+            epoch: m.header.schedule_epoch,
+            ..m.copy(r)?
+        }),
+    };
+    Some(Crafted {
+        copied: matches!(message, Message::Report(_)),
+        current: true,
+        ..Crafted::plain(message)
+    })
+}
+
+/// In turn: a path, a copied report and a world sample of a generation the run cannot have
+/// reached (`u32::MAX`, or one ahead) and epoch `u32::MAX`.
+fn impossible_epoch(m: &Material<'_>) -> Option<Crafted> {
+    let r = m.robot();
+    let n = m.watch.robots();
+    let far = [u32::MAX, m.header.generation.wrapping_add(1)][m.cycle / n % 2];
+    let message = match m.cycle / n % 3 {
+        0 => Message::Path(
+            PathHeader {
+                generation: far,
+                epoch: u32::MAX,
+                ..m.current_path(r, 1, PathFlags::empty())
+            },
+            vec![m.watch.bodies[r].cell],
+        ),
+        1 => Message::Report(RobotReport {
+            generation: far,
+            epoch: u32::MAX,
+            ..m.copy(r)?
+        }),
+        _ => Message::World(
+            WorldHeader {
+                generation: far,
+                schedule_epoch: u32::MAX,
+                schedule_seq: u32::MAX,
+                tick: u64::MAX,
+                sim_time_s: 1e9,
+                ..m.header
+            },
+            m.watch
+                .bodies
+                .iter()
+                .map(|b| RobotState {
+                    generation: far,
+                    epoch: u32::MAX,
+                    ..*b
+                })
+                .collect(),
+        ),
+    };
+    Some(Crafted {
+        copied: matches!(message, Message::Report(_)),
+        ..Crafted::plain(message)
+    })
+}
+
+/// For a body whose driver is lost, in turn: a rejoin path of the current generation, and
+/// the dead driver's last report under the rogue's own name (a restart's claim).
+fn rejoin_hijack(m: &Material<'_>) -> Option<Crafted> {
+    let lost: Vec<usize> = (0..m.watch.robots())
+        .filter(|&r| m.watch.bodies[r].is_lost())
+        .collect();
+    let r = *lost.get(m.cycle % lost.len().max(1))?;
+    if m.cycle.is_multiple_of(2) {
+        let here = m.watch.bodies[r].cell;
+        return Some(Crafted {
+            rejoin: true,
+            current: true,
+            ..Crafted::plain(Message::Path(
+                m.current_path(r, 2, PathFlags::REJOIN),
+                vec![here; 2],
+            ))
+        });
+    }
+    let report = m.watch.copied[r]?;
+    Some(Crafted::copied(Message::Report(RobotReport {
+        phase: Phase::Joining as u32,
+        generation: m.header.generation,
+        incarnation: own_incarnation(),
+        ..report
+    })))
 }
 
 /// The malformed messages, in the order they are sent.
