@@ -335,6 +335,39 @@ pub fn plan_loaded(loaded: &LoadedInstance, settings: &PlanSettings, request: &R
         }
         _ => (None, None),
     };
+    // Auto, when LaCAM planned: prioritized planning in the goal-traffic order as well, kept
+    // when it leaves at most one robot in a hundred without a path and is expected to cost
+    // less (`plan::expected_cost`). On maps of
+    // corridors (maze-32-32-2) shortest-first leaves many robots without a path and LaCAM's
+    // robots shuffle back and forth, while the goal-traffic order plans nearly all of them
+    // well; on the warehouse's aisles LaCAM's plan is the better one. Its search stops as
+    // soon as it can no longer beat LaCAM's plan.
+    let (by_lacam, by_priority) = match (&by_lacam, request.method) {
+        (Some(lacam_plan), MethodArg::Auto) if request.order != OrderArg::GoalTraffic => {
+            let bounds = plan::lower_bounds(&loaded.grid, &loaded.tasks, &mut workspace.distances);
+            let order = plan::goal_traffic_order(
+                &loaded.grid,
+                &loaded.tasks,
+                given,
+                &mut workspace.distances,
+            );
+            let lacam_cost = lacam_plan.expected_cost(&bounds.per_robot);
+            let alternative = plan::plan_in_order_within(
+                &instance,
+                &order,
+                settings,
+                &mut workspace,
+                loaded.tasks.len() / AUTO_FAILED_SHARE,
+                lacam_cost.saturating_sub(1),
+            )
+            .map(|outcome| outcome.into_solution(&instance));
+            match alternative {
+                Some(plan) => (None, Some(plan)),
+                None => (by_lacam, by_priority),
+            }
+        }
+        _ => (by_lacam, by_priority),
+    };
     let planner = match by_lacam {
         Some(_) => "lacam",
         None => settings.planner.name(),

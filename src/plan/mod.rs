@@ -49,8 +49,9 @@ pub use lacam::{
 };
 pub use order::{goal_traffic_order, shortest_first_order};
 pub use prioritized::{
-    next_round, plan, plan_in_order, plan_in_order_unless, plan_robot, replan_robot,
-    reservations_for, reserve_outcome, rpp_avoid, OrderOutcome, Round, DEFAULT_PROMOTIONS,
+    expected_cost, next_round, plan, plan_in_order, plan_in_order_unless, plan_in_order_within,
+    plan_robot, replan_robot, reservations_for, reserve_outcome, rpp_avoid, OrderOutcome, Round,
+    DEFAULT_PROMOTIONS,
 };
 pub use reservations::{
     clear_table, reserve_path_in, reserve_static_in, CellSlot, Interval, ReservationTable,

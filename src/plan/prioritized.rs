@@ -296,7 +296,44 @@ pub fn plan_in_order_unless(
     workspace: &mut Workspace,
     max_failed: usize,
 ) -> Option<OrderOutcome> {
+    plan_in_order_within(instance, order, settings, workspace, max_failed, u64::MAX)
+}
+
+/// What a plan is expected to cost once the improvement step has planned its robots without
+/// a path: each solved robot its arrival, each robot without a path twice its distance (a
+/// guess: it has to find its way around robots that are already planned), a robot that can
+/// never arrive nothing. `lower_bounds`: [`LowerBounds::per_robot`](super::LowerBounds).
+/// Lets `--method auto` compare a plan that leaves a few robots without a path with one that
+/// solves them all.
+pub fn expected_cost<'p>(
+    paths: impl IntoIterator<Item = Option<&'p [CellIndex]>>,
+    lower_bounds: &[u64],
+) -> u64 {
+    paths
+        .into_iter()
+        .zip(lower_bounds)
+        .map(|(path, &lb)| match path {
+            Some(p) => (p.len() - 1) as u64,
+            None => 2 * lb,
+        })
+        .sum()
+}
+
+/// [`plan_in_order_unless`], and also `None` as soon as the plan can no longer have an
+/// [`expected_cost`] of at most `max_cost`: the robots planned so far at their cost, those
+/// left without a path at twice their distance, and the robots still to plan at their
+/// distance already come to more. For a caller that has a plan of that cost already.
+pub fn plan_in_order_within(
+    instance: &Instance,
+    order: &[usize],
+    settings: &PlanSettings,
+    workspace: &mut Workspace,
+    max_failed: usize,
+    max_cost: u64,
+) -> Option<OrderOutcome> {
     let n = instance.tasks.len();
+    let lower_bounds =
+        super::lower_bounds(instance.grid, instance.tasks, &mut workspace.distances).per_robot;
     let mut round = Round::first(order, n);
     let mut paths: Vec<Option<Vec<CellIndex>>> = vec![None; n];
     let mut expansions = 0;
@@ -316,6 +353,14 @@ pub fn plan_in_order_unless(
         }
         let mut failed = round.stuck.iter().filter(|s| **s).count()
             + kept.iter().filter(|&&a| paths[a].is_none()).count();
+        // The expected cost with every robot of `rest` not yet planned at its distance.
+        let mut expected = expected_cost(paths.iter().map(Option::as_deref), &lower_bounds);
+        for &a in rest.iter().filter(|&&a| !round.stuck[a]) {
+            expected -= lower_bounds[a];
+        }
+        if expected > max_cost {
+            return None;
+        }
         for &a in rest.iter().filter(|&&a| !round.stuck[a]) {
             let avoid = rpp_avoid(instance, settings, &round, a);
             let outcome = replan_robot(
@@ -331,6 +376,14 @@ pub fn plan_in_order_unless(
             reserve_outcome(&mut table, instance, a, outcome.path.as_deref());
             failed += usize::from(outcome.path.is_none());
             if failed > max_failed {
+                return None;
+            }
+            // Its distance becomes its cost, or twice its distance.
+            expected += match &outcome.path {
+                Some(p) => (p.len() - 1) as u64 - lower_bounds[a],
+                None => lower_bounds[a],
+            };
+            if expected > max_cost {
                 return None;
             }
             paths[a] = outcome.path;
@@ -501,5 +554,37 @@ mod tests {
         assert_eq!(next.order, [0, 1]);
         assert_eq!(next.stuck, [false, true]);
         assert_eq!(next.keep_before, 0);
+    }
+
+    #[test]
+    fn a_plan_that_cannot_beat_a_given_cost_is_given_up() {
+        // Robot 0 parks on (2, 0) at step 2 before robot 1 can pass it: robot 1 has no path,
+        // and counts twice its distance of 3.
+        let g = grid(&["....."]);
+        let tasks = [task((0, 0), (2, 0)), task((4, 0), (1, 0))];
+        let instance = Instance::new(&g, &tasks);
+        let settings = PlanSettings::default();
+        let mut workspace = Workspace::new();
+        let mut within = |max_failed, max_cost| {
+            plan_in_order_within(
+                &instance,
+                &[0, 1],
+                &settings,
+                &mut workspace,
+                max_failed,
+                max_cost,
+            )
+        };
+        let outcome = within(1, 8).expect("expected cost 8");
+        assert_eq!(outcome.solved_count(), 1);
+        assert_eq!(
+            expected_cost(outcome.paths.iter().map(Option::as_deref), &[2, 3]),
+            2 + 2 * 3
+        );
+        assert!(within(1, 7).is_none());
+        assert!(within(0, 8).is_none());
+        // Robot 0 alone at its distance: 1 already exceeds what robot 0 costs.
+        assert!(within(1, 1).is_none());
+        assert_eq!(expected_cost([None, Some(&[0u32, 1][..])], &[0, 5]), 1);
     }
 }

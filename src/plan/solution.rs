@@ -32,6 +32,16 @@ impl Solution {
             .collect()
     }
 
+    /// [`expected_cost`](super::expected_cost) of this plan: its sum of costs, and twice the
+    /// distance of every robot without a path that can arrive.
+    pub fn expected_cost(&self, lower_bounds: &[u64]) -> u64 {
+        let paths = self.paths.iter().zip(&self.solved);
+        super::expected_cost(
+            paths.map(|(p, &solved)| solved.then_some(p.as_slice())),
+            lower_bounds,
+        )
+    }
+
     /// Sum over solved robots of the step of their final arrival.
     pub fn soc(&self) -> u64 {
         self.paths

@@ -5,7 +5,10 @@
 //! - **delay**: the robot that arrives latest compared with its distance (or a robot without
 //!   a path), and the robots in its way: random walks through space-time from points of its
 //!   path, each step to a cell from which it could still arrive earlier, collect the robots
-//!   that stand there then. A tabu list makes the next iterations start from other robots.
+//!   that stand there then. A tabu list makes the next iterations start from other robots,
+//!   except from a robot without a path: that one starts every delay neighbourhood until it
+//!   has one (with the tabu list it waited for every delayed robot to have had its turn, a
+//!   hundred iterations on room-32-32-4 with 100 robots, longer than the budget).
 //! - **intersection**: the robots that pass the cells around a random junction of the map
 //!   (a cell with three or more free neighbours), where robots wait for each other.
 //! - **random**: robots drawn at random, which mixes the plan where the others do not reach.
@@ -117,7 +120,7 @@ impl Chooser {
     fn by_delay(&mut self, plan: &PlanView, size: usize, rng: &mut SplitMix64) -> Vec<usize> {
         let most_delayed = |tabu: &[bool]| {
             (0..plan.paths.len())
-                .filter(|&a| plan.eligible(a) && !tabu[a] && plan.delay(a) > 0)
+                .filter(|&a| plan.eligible(a) && (!tabu[a] || !plan.solved[a]) && plan.delay(a) > 0)
                 .max_by_key(|&a| (plan.delay(a), std::cmp::Reverse(a)))
         };
         let first = match most_delayed(&self.tabu) {
@@ -297,5 +300,69 @@ fn random_walk(
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::{test_grid, Cell};
+
+    #[test]
+    fn a_robot_without_a_path_starts_every_delay_neighbourhood_until_it_has_one() {
+        // Robot 0 has no path; robot 1 arrives two steps late; robot 2 is on time.
+        let grid = test_grid(&["......", "......"]);
+        let cell = |x, y| grid.index(Cell::new(x, y));
+        let paths = vec![
+            vec![cell(0, 0)],
+            vec![cell(0, 1), cell(0, 1), cell(0, 1), cell(1, 1)],
+            vec![cell(5, 0), cell(5, 1)],
+        ];
+        let goals = [cell(5, 0), cell(1, 1), cell(5, 1)];
+        let distance: Vec<_> = goals
+            .iter()
+            .map(|&g| Arc::new(DistanceTable::new(&grid, g)))
+            .collect();
+        let lower_bound: Vec<u32> = (0..3).map(|a| distance[a].get(paths[a][0])).collect();
+        let mut occupancy = Occupancy::new(grid.len());
+        for (a, path) in paths.iter().enumerate() {
+            occupancy.add(a, path);
+        }
+        let solved = [false, true, true];
+        let view = PlanView {
+            grid: &grid,
+            paths: &paths,
+            solved: &solved,
+            lower_bound: &lower_bound,
+            distance: &distance,
+            occupancy: &occupancy,
+        };
+        let mut chooser = Chooser::new(&grid, 3);
+        let mut rng = SplitMix64::new(0);
+        for _ in 0..3 {
+            let members = chooser.build(Kind::Delay, &view, 2, &mut rng);
+            assert_eq!(members.first(), Some(&0), "{members:?}");
+        }
+        // Once it has a path, the tabu list sends the next neighbourhoods elsewhere.
+        let solved = [true, true, true];
+        let paths = {
+            let mut p = paths.clone();
+            p[0] = vec![
+                cell(0, 0),
+                cell(1, 0),
+                cell(2, 0),
+                cell(3, 0),
+                cell(4, 0),
+                cell(5, 0),
+            ];
+            p
+        };
+        let view = PlanView {
+            paths: &paths,
+            solved: &solved,
+            ..view
+        };
+        let first = chooser.build(Kind::Delay, &view, 2, &mut rng);
+        assert_eq!(first.first(), Some(&1), "{first:?}");
     }
 }
