@@ -176,4 +176,44 @@ mod tests {
         let violations = check_solution(&grid, &all_tasks, &paths, &solved, Separation::VertexEdge);
         assert!(violations.is_empty(), "{violations:?}");
     }
+
+    #[test]
+    fn the_first_iteration_goes_to_a_robot_without_a_path() {
+        // Robot 0 parks in the corridor's side cell before robot 1 can pass: robot 1 has no
+        // path in this order. Six more robots move about the room on the right.
+        let grid = test_grid(&[
+            ".....@......",
+            "@@.@@@......",
+            "@@@@@@......",
+            "@@@@@@......",
+        ]);
+        let mut tasks = vec![task((2, 1), (2, 0)), task((0, 0), (4, 0))];
+        for k in 0..6 {
+            tasks.push(task((6 + k, k % 4), (6 + (k + 3) % 6, (k + 2) % 4)));
+        }
+        let instance = Instance::new(&grid, &tasks);
+        let mut workspace = Workspace::new();
+        let order: Vec<usize> = (0..tasks.len()).collect();
+        let first = plan_in_order(&instance, &order, &PlanSettings::default(), &mut workspace)
+            .into_solution(&instance);
+        assert_eq!(first.unsolved(), [1]);
+        for seed in 0..16 {
+            let mut solution = first.clone();
+            let settings = ImproveSettings {
+                seed,
+                iterations: Some(1),
+                neighbourhood: 2,
+            };
+            improve(
+                &instance,
+                Separation::VertexEdge,
+                &mut solution,
+                &settings,
+                &mut workspace,
+                &mut || true,
+                &mut |_, _| {},
+            );
+            assert_eq!(solution.solved_count(), tasks.len(), "seed {seed}");
+        }
+    }
 }

@@ -9,7 +9,7 @@ use super::super::rng::SplitMix64;
 use super::super::{
     search, Instance, Planner, ReservationTable, SearchProblem, Separation, Solution, Workspace,
 };
-use super::neighbourhood::{Chooser, PlanView};
+use super::neighbourhood::{Chooser, Kind, PlanView};
 use super::occupancy::Occupancy;
 
 /// What one iteration did.
@@ -42,6 +42,7 @@ pub(super) struct Lns<'a> {
     reachable: usize,
     solved_count: usize,
     pub(super) expansions: u64,
+    iterations: u64,
 }
 
 impl<'a> Lns<'a> {
@@ -90,6 +91,7 @@ impl<'a> Lns<'a> {
             soc: solution.soc(),
             solved_count: solution.solved_count(),
             expansions: 0,
+            iterations: 0,
         }
     }
 
@@ -111,7 +113,14 @@ impl<'a> Lns<'a> {
         if self.solved_count == self.reachable && self.soc == self.reachable_lb {
             return Step::Optimal;
         }
-        let kind = self.chooser.choose_kind(&mut self.rng);
+        // While robots are without a path, every other neighbourhood is one around such a
+        // robot (delay neighbourhoods start from it), whatever the weights say.
+        self.iterations += 1;
+        let kind = if self.solved_count < self.reachable && self.iterations % 2 == 1 {
+            Kind::Delay
+        } else {
+            self.chooser.choose_kind(&mut self.rng)
+        };
         let view = PlanView {
             grid: self.grid,
             paths: &self.paths,
