@@ -105,7 +105,7 @@ pub fn improve(
 mod tests {
     use super::*;
     use crate::map::{test_grid, Cell, CellIndex};
-    use crate::plan::{check_solution, plan_in_order, PlanSettings};
+    use crate::plan::{check_solution, plan_in_order, PlanSettings, Solution};
 
     use crate::map::test_task as task;
 
@@ -214,6 +214,56 @@ mod tests {
                 &mut |_, _| {},
             );
             assert_eq!(solution.solved_count(), tasks.len(), "seed {seed}");
+        }
+    }
+
+    #[test]
+    fn a_neighbourhood_that_fails_with_the_robot_without_a_path_first_is_tried_again() {
+        // Robot 1 waits in the pocket below (1, 0) without a path; robot 0 runs the corridor.
+        // Planned first, robot 1 parks on (2, 0) at step 2, before robot 0 can pass it; with
+        // robot 0 first, robot 1 follows it out of the pocket.
+        let grid = test_grid(&[".....", "@.@@@"]);
+        let tasks = [task((0, 0), (4, 0)), task((1, 1), (2, 0))];
+        let instance = Instance::new(&grid, &tasks);
+        let cell = |x, y| grid.index(Cell::new(x, y));
+        let first = Solution {
+            paths: vec![(0..5).map(|x| cell(x, 0)).collect(), vec![cell(1, 1)]],
+            solved: vec![true, false],
+            order: vec![0, 1],
+            expansions: 0,
+            orders_tried: 1,
+        };
+        let mut workspace = Workspace::new();
+        for seed in 0..8 {
+            let mut solution = first.clone();
+            let settings = ImproveSettings {
+                seed,
+                iterations: Some(1),
+                neighbourhood: 2,
+            };
+            improve(
+                &instance,
+                Separation::VertexEdge,
+                &mut solution,
+                &settings,
+                &mut workspace,
+                &mut || true,
+                &mut |_, _| {},
+            );
+            assert_eq!(solution.solved_count(), 2, "seed {seed}");
+            let paths: Vec<Vec<Cell>> = solution
+                .paths
+                .iter()
+                .map(|p| p.iter().map(|&c| grid.cell(c)).collect())
+                .collect();
+            let violations = check_solution(
+                &grid,
+                &tasks,
+                &paths,
+                &solution.solved,
+                Separation::VertexEdge,
+            );
+            assert!(violations.is_empty(), "{violations:?}");
         }
     }
 }

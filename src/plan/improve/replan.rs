@@ -22,6 +22,19 @@ pub(super) enum Step {
     Optimal,
 }
 
+/// How one try of [`Lns::replan_in_order`] ended.
+enum Attempt {
+    Kept,
+    /// Planned, but no better than before.
+    Rejected,
+    /// The member at this position of the order, which had a path, found none.
+    Failed(usize),
+}
+
+/// How often a neighbourhood with a robot without a path is tried again, each time with the
+/// robot that failed first.
+const REPAIR_RETRIES: u32 = 3;
+
 /// The plan being improved and everything an iteration needs.
 pub(super) struct Lns<'a> {
     grid: &'a Grid,
@@ -172,26 +185,54 @@ impl<'a> Lns<'a> {
     /// Plans `members` again; keeps the new paths when the plan is no worse, else puts the
     /// old ones back. Returns whether it kept them.
     fn replan(&mut self, members: &[usize], workspace: &mut Workspace) -> bool {
-        let old_paths: Vec<Vec<CellIndex>> =
-            members.iter().map(|&a| self.paths[a].clone()).collect();
         let old_solved: Vec<bool> = members.iter().map(|&a| self.solved[a]).collect();
-        let old_cost: u64 = members.iter().map(|&a| self.cost(a)).sum();
-        let old_count = old_solved.iter().filter(|s| **s).count();
         // Robots without a path first, each still on its start (reserved) until its turn, so
         // that one that finds no path again can stay there with nobody planned through it.
         let (mut order, mut rest): (Vec<usize>, Vec<usize>) =
             (0..members.len()).partition(|&k| !old_solved[k]);
         self.rng.shuffle(&mut order);
         self.rng.shuffle(&mut rest);
-        let unsolved_first = order.len();
+        let unsolved = order.len();
         order.extend(rest);
-        for &k in &order[unsolved_first..] {
-            self.take_out(members[k]);
+        let mut retries = if unsolved > 0 { REPAIR_RETRIES } else { 0 };
+        loop {
+            match self.replan_in_order(members, &order, workspace) {
+                Attempt::Kept => return true,
+                Attempt::Rejected => return false,
+                // A robot that had a path found none once the robots before it had theirs:
+                // it goes first in the next try (as a repair round of prioritized planning
+                // moves a crossed robot up).
+                Attempt::Failed(i) if retries > 0 => {
+                    retries -= 1;
+                    let k = order.remove(i);
+                    order.insert(0, k);
+                }
+                Attempt::Failed(_) => return false,
+            }
+        }
+    }
+
+    /// [`Lns::replan`] in one order of the members (indices into `members`).
+    fn replan_in_order(
+        &mut self,
+        members: &[usize],
+        order: &[usize],
+        workspace: &mut Workspace,
+    ) -> Attempt {
+        let old_paths: Vec<Vec<CellIndex>> =
+            members.iter().map(|&a| self.paths[a].clone()).collect();
+        let old_solved: Vec<bool> = members.iter().map(|&a| self.solved[a]).collect();
+        let old_cost: u64 = members.iter().map(|&a| self.cost(a)).sum();
+        let old_count = old_solved.iter().filter(|s| **s).count();
+        for &k in order {
+            if old_solved[k] {
+                self.take_out(members[k]);
+            }
         }
         // Without a robot to solve, the new paths together may cost what the old ones did:
         // each search gets what is left of that once the robots after it have their
         // distances, and stops short when it cannot do it.
-        let bounded = unsolved_first == 0;
+        let bounded = old_count == members.len();
         let mut rest_lb: u64 = order
             .iter()
             .map(|&k| self.lower_bound[members[k]] as u64)
@@ -199,7 +240,7 @@ impl<'a> Lns<'a> {
         let mut new_cost = 0u64;
         let mut planned = 0;
         let mut failed = false;
-        for &k in &order {
+        for &k in order {
             let robot = members[k];
             rest_lb -= self.lower_bound[robot] as u64;
             if !old_solved[k] {
@@ -245,7 +286,7 @@ impl<'a> Lns<'a> {
         if kept {
             self.soc = self.soc - old_cost + new_cost;
             self.solved_count = self.solved_count - old_count + new_count;
-            return true;
+            return Attempt::Kept;
         }
         // Undo: first every robot planned so far gives its new path back (the one that failed
         // reserved nothing), then every robot taken out gets its old path back. In this order
@@ -264,6 +305,10 @@ impl<'a> Lns<'a> {
                 self.put_in(robot);
             }
         }
-        false
+        if failed {
+            Attempt::Failed(planned - 1)
+        } else {
+            Attempt::Rejected
+        }
     }
 }
