@@ -15,7 +15,7 @@
 
 use std::sync::Arc;
 
-use crate::map::{CellIndex, DistanceTable, Grid, UNREACHABLE};
+use crate::map::{CellIndex, DistanceTable, Grid, NO_CELL, UNREACHABLE};
 
 use super::super::rng::SplitMix64;
 use super::occupancy::Occupancy;
@@ -141,8 +141,10 @@ impl Chooser {
         };
         let mut members = vec![first];
         if !plan.solved[first] {
-            // Walks from its start rarely get far; the robots in its way may stand anywhere
-            // along its shortest way, up to its goal.
+            // The robots parked for ever where it must pass, if it must; then, since walks
+            // from its start rarely get far, the robots along its shortest way, up to its
+            // goal.
+            parked_in_the_way(plan, first, &mut members, size);
             shortest_way(plan, first, &mut members, size, rng);
         }
         // As many walks as it takes, within reason: a robot with room around it has no one
@@ -209,6 +211,58 @@ fn by_chance(plan: &PlanView, size: usize, rng: &mut SplitMix64) -> Vec<usize> {
         }
     }
     members
+}
+
+/// The robots parked for ever on a way of `robot` from its start to its goal that crosses as
+/// few of them as there are (a 0-1 breadth-first search over cells, a cell with a robot parked
+/// on it costing 1; when it arrives is not looked at): the robots without which it may have a
+/// way. On room-32-32-4 with 100 robots the last robot of the goal-traffic plan was walled
+/// out of its goal's room by two robots parked at its doors, which no walk along its
+/// shortest way met when they were there.
+fn parked_in_the_way(plan: &PlanView, robot: usize, members: &mut Vec<usize>, size: usize) {
+    let grid = plan.grid;
+    let start = plan.paths[robot][0];
+    let goal = plan.distance[robot].goal();
+    let parked = |cell: CellIndex| {
+        plan.occupancy
+            .parked_on(cell)
+            .filter(|&other| other != robot && plan.eligible(other))
+    };
+    let mut cost = vec![u32::MAX; grid.len()];
+    let mut parent = vec![NO_CELL; grid.len()];
+    let mut queue = std::collections::VecDeque::new();
+    cost[start as usize] = 0;
+    queue.push_back(start);
+    while let Some(cell) = queue.pop_front() {
+        if cell == goal {
+            break;
+        }
+        for next in grid.neighbours(cell) {
+            let step = u32::from(parked(next).is_some());
+            let c = cost[cell as usize] + step;
+            if c < cost[next as usize] {
+                cost[next as usize] = c;
+                parent[next as usize] = cell;
+                if step == 0 {
+                    queue.push_front(next);
+                } else {
+                    queue.push_back(next);
+                }
+            }
+        }
+    }
+    if cost[goal as usize] == u32::MAX {
+        return;
+    }
+    let mut cell = goal;
+    while cell != start && members.len() < size {
+        if let Some(other) = parked(cell) {
+            if !members.contains(&other) {
+                members.push(other);
+            }
+        }
+        cell = parent[cell as usize];
+    }
 }
 
 /// The robots on a shortest way of `robot` (random among equals) from its start at step 0,
@@ -364,5 +418,39 @@ mod tests {
         };
         let first = chooser.build(Kind::Delay, &view, 2, &mut rng);
         assert_eq!(first.first(), Some(&1), "{first:?}");
+    }
+
+    #[test]
+    fn the_robots_parked_in_the_way_of_a_robot_without_a_path_are_found() {
+        // Robot 1 parks on (1, 0), the only way from robot 0's start to its goal; robot 2
+        // parks out of the way.
+        let grid = test_grid(&["...", "@.@", "..."]);
+        let cell = |x, y| grid.index(Cell::new(x, y));
+        let paths = vec![
+            vec![cell(0, 0)],
+            vec![cell(1, 1), cell(1, 0)],
+            vec![cell(2, 2), cell(1, 2), cell(0, 2)],
+        ];
+        let goals = [cell(2, 0), cell(1, 0), cell(0, 2)];
+        let distance: Vec<_> = goals
+            .iter()
+            .map(|&g| Arc::new(DistanceTable::new(&grid, g)))
+            .collect();
+        let lower_bound: Vec<u32> = (0..3).map(|a| distance[a].get(paths[a][0])).collect();
+        let mut occupancy = Occupancy::new(grid.len());
+        for (a, path) in paths.iter().enumerate() {
+            occupancy.add(a, path);
+        }
+        let view = PlanView {
+            grid: &grid,
+            paths: &paths,
+            solved: &[false, true, true],
+            lower_bound: &lower_bound,
+            distance: &distance,
+            occupancy: &occupancy,
+        };
+        let mut members = vec![0];
+        parked_in_the_way(&view, 0, &mut members, 8);
+        assert_eq!(members, [0, 1]);
     }
 }

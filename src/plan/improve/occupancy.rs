@@ -63,6 +63,12 @@ impl Occupancy {
             .map(|&(_, robot)| robot as usize)
     }
 
+    /// The robot that ends its path on `cell` and stays there, if any.
+    pub(super) fn parked_on(&self, cell: CellIndex) -> Option<usize> {
+        let (_, robot) = self.parked[cell as usize];
+        (robot != NOBODY).then_some(robot as usize)
+    }
+
     /// Every robot that is on `cell` at some step (a robot may come more than once).
     pub(super) fn visitors(&self, cell: CellIndex) -> impl Iterator<Item = usize> + '_ {
         let (_, parked) = self.parked[cell as usize];
