@@ -67,6 +67,14 @@ pub enum MethodArg {
 /// has no path.
 pub const AUTO_FAILED_SHARE: usize = 100;
 
+/// `--method auto` tries the goal-traffic order beside LaCAM only when the map has at least
+/// this many free cells per robot. On crowded maps prioritized planning in any order leaves
+/// many robots without a path, and finding that out cost 20 % more than LaCAM's plan alone
+/// (random-32-32-10 with 400 robots, 43 % of its cells: 7.6 ms; room-32-32-4 with 341: 4 ms);
+/// it paid off at 15 % (maze-32-32-2 and room-32-32-4 with 100 robots) and lost nothing but
+/// time at 7 % and 18 % (the warehouse with 400 and 1000 robots).
+pub const AUTO_ROOM_PER_ROBOT: usize = 4;
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum FormatArg {
     /// fleet's solution JSON (DESIGN.md).
@@ -343,7 +351,10 @@ pub fn plan_loaded(loaded: &LoadedInstance, settings: &PlanSettings, request: &R
     // well; on the warehouse's aisles LaCAM's plan is the better one. Its search stops as
     // soon as it can no longer beat LaCAM's plan.
     let (by_lacam, by_priority) = match (&by_lacam, request.method) {
-        (Some(lacam_plan), MethodArg::Auto) if request.order != OrderArg::GoalTraffic => {
+        (Some(lacam_plan), MethodArg::Auto)
+            if request.order != OrderArg::GoalTraffic
+                && loaded.tasks.len() * AUTO_ROOM_PER_ROBOT <= loaded.grid.free_cell_count() =>
+        {
             let bounds = plan::lower_bounds(&loaded.grid, &loaded.tasks, &mut workspace.distances);
             let order = plan::goal_traffic_order(
                 &loaded.grid,
