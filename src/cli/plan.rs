@@ -58,8 +58,11 @@ pub enum MethodArg {
     Lacam,
     /// Prioritized planning in the given --order while it leaves at most one robot in a
     /// hundred without a path (the improvement plans those too); LaCAM once it leaves more,
-    /// decided before any repair round. Improved by default, as --method lacam. The same
-    /// limits as --method lacam.
+    /// decided before any repair round, and then, on maps with 6 or more free cells per
+    /// robot, prioritized planning in the goal-traffic order as well, kept when it too leaves
+    /// at most one in a hundred and is expected to cost less than LaCAM's plan (robots
+    /// without a path counted at twice their distance). Improved by default, as --method
+    /// lacam. The same limits as --method lacam.
     Auto,
 }
 
@@ -69,11 +72,13 @@ pub const AUTO_FAILED_SHARE: usize = 100;
 
 /// `--method auto` tries the goal-traffic order beside LaCAM only when the map has at least
 /// this many free cells per robot. On crowded maps prioritized planning in any order leaves
-/// many robots without a path, and finding that out cost 20 % more than LaCAM's plan alone
-/// (random-32-32-10 with 400 robots, 43 % of its cells: 7.6 ms; room-32-32-4 with 341: 4 ms);
-/// it paid off at 15 % (maze-32-32-2 and room-32-32-4 with 100 robots) and lost nothing but
-/// time at 7 % and 18 % (the warehouse with 400 and 1000 robots).
-pub const AUTO_ROOM_PER_ROBOT: usize = 4;
+/// many robots without a path, and finding that out again cost 20-40 % on top of LaCAM's
+/// plan: random-32-32-10 with 400 robots (2.3 free cells per robot) 7.6 ms on top of 35,
+/// room-32-32-4 with 341 (2.0) 4 ms, the warehouse with 1000 (5.7) 118 ms on top of 280. It
+/// paid off at 6.7 and 6.8 (maze-32-32-2 and room-32-32-4 with 100 robots), and at 14 (the
+/// warehouse with 400) its search stopped after 7 ms, once it could no longer beat LaCAM's
+/// plan. The threshold lies between the instances measured; no more is known of it.
+pub const AUTO_ROOM_PER_ROBOT: usize = 6;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum FormatArg {
