@@ -58,14 +58,27 @@ pub enum MethodArg {
     Lacam,
     /// Prioritized planning in the given --order while it leaves at most one robot in a
     /// hundred without a path (the improvement plans those too); LaCAM once it leaves more,
-    /// decided before any repair round. Improved by default, as --method lacam. The same
-    /// limits as --method lacam.
+    /// decided before any repair round, and then, on maps with 6 or more free cells per
+    /// robot, prioritized planning in the goal-traffic order as well, kept when it too leaves
+    /// at most one in a hundred and is expected to cost less than LaCAM's plan (robots
+    /// without a path counted at twice their distance). Improved by default, as --method
+    /// lacam. The same limits as --method lacam.
     Auto,
 }
 
 /// `--method auto` gives up on prioritized planning once more than one robot in this many
 /// has no path.
 pub const AUTO_FAILED_SHARE: usize = 100;
+
+/// `--method auto` tries the goal-traffic order beside LaCAM only when the map has at least
+/// this many free cells per robot. On crowded maps prioritized planning in any order leaves
+/// many robots without a path, and finding that out again cost 20-40 % on top of LaCAM's
+/// plan: random-32-32-10 with 400 robots (2.3 free cells per robot) 7.6 ms on top of 35,
+/// room-32-32-4 with 341 (2.0) 4 ms, the warehouse with 1000 (5.7) 118 ms on top of 280. It
+/// paid off at 6.7 and 6.8 (maze-32-32-2 and room-32-32-4 with 100 robots), and at 14 (the
+/// warehouse with 400) its search stopped after 7 ms, once it could no longer beat LaCAM's
+/// plan. The threshold lies between the instances measured; no more is known of it.
+pub const AUTO_ROOM_PER_ROBOT: usize = 6;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum FormatArg {
@@ -334,6 +347,42 @@ pub fn plan_loaded(loaded: &LoadedInstance, settings: &PlanSettings, request: &R
             (solution, Some(report))
         }
         _ => (None, None),
+    };
+    // Auto, when LaCAM planned: prioritized planning in the goal-traffic order as well, kept
+    // when it leaves at most one robot in a hundred without a path and is expected to cost
+    // less (`plan::expected_cost`). On maps of
+    // corridors (maze-32-32-2) shortest-first leaves many robots without a path and LaCAM's
+    // robots shuffle back and forth, while the goal-traffic order plans nearly all of them
+    // well; on the warehouse's aisles LaCAM's plan is the better one. Its search stops as
+    // soon as it can no longer beat LaCAM's plan.
+    let (by_lacam, by_priority) = match (&by_lacam, request.method) {
+        (Some(lacam_plan), MethodArg::Auto)
+            if request.order != OrderArg::GoalTraffic
+                && loaded.tasks.len() * AUTO_ROOM_PER_ROBOT <= loaded.grid.free_cell_count() =>
+        {
+            let bounds = plan::lower_bounds(&loaded.grid, &loaded.tasks, &mut workspace.distances);
+            let order = plan::goal_traffic_order(
+                &loaded.grid,
+                &loaded.tasks,
+                given,
+                &mut workspace.distances,
+            );
+            let lacam_cost = lacam_plan.expected_cost(&bounds.per_robot);
+            let alternative = plan::plan_in_order_within(
+                &instance,
+                &order,
+                settings,
+                &mut workspace,
+                loaded.tasks.len() / AUTO_FAILED_SHARE,
+                lacam_cost.saturating_sub(1),
+            )
+            .map(|outcome| outcome.into_solution(&instance));
+            match alternative {
+                Some(plan) => (None, Some(plan)),
+                None => (by_lacam, by_priority),
+            }
+        }
+        _ => (by_lacam, by_priority),
     };
     let planner = match by_lacam {
         Some(_) => "lacam",

@@ -9,7 +9,7 @@ use super::super::rng::SplitMix64;
 use super::super::{
     search, Instance, Planner, ReservationTable, SearchProblem, Separation, Solution, Workspace,
 };
-use super::neighbourhood::{Chooser, PlanView};
+use super::neighbourhood::{Chooser, Kind, PlanView};
 use super::occupancy::Occupancy;
 
 /// What one iteration did.
@@ -21,6 +21,19 @@ pub(super) enum Step {
     /// Every robot that can arrive does, at its distance: nothing is left to improve.
     Optimal,
 }
+
+/// How one try of [`Lns::replan_in_order`] ended.
+enum Attempt {
+    Kept,
+    /// Planned, but no better than before.
+    Rejected,
+    /// The member at this position of the order, which had a path, found none.
+    Failed(usize),
+}
+
+/// How often a neighbourhood with a robot without a path is tried again, each time with the
+/// robot that failed first.
+const REPAIR_RETRIES: u32 = 3;
 
 /// The plan being improved and everything an iteration needs.
 pub(super) struct Lns<'a> {
@@ -42,6 +55,7 @@ pub(super) struct Lns<'a> {
     reachable: usize,
     solved_count: usize,
     pub(super) expansions: u64,
+    iterations: u64,
 }
 
 impl<'a> Lns<'a> {
@@ -90,6 +104,7 @@ impl<'a> Lns<'a> {
             soc: solution.soc(),
             solved_count: solution.solved_count(),
             expansions: 0,
+            iterations: 0,
         }
     }
 
@@ -111,7 +126,14 @@ impl<'a> Lns<'a> {
         if self.solved_count == self.reachable && self.soc == self.reachable_lb {
             return Step::Optimal;
         }
-        let kind = self.chooser.choose_kind(&mut self.rng);
+        // While robots are without a path, every other neighbourhood is one around such a
+        // robot (delay neighbourhoods start from it), whatever the weights say.
+        self.iterations += 1;
+        let kind = if self.solved_count < self.reachable && self.iterations % 2 == 1 {
+            Kind::Delay
+        } else {
+            self.chooser.choose_kind(&mut self.rng)
+        };
         let view = PlanView {
             grid: self.grid,
             paths: &self.paths,
@@ -163,26 +185,54 @@ impl<'a> Lns<'a> {
     /// Plans `members` again; keeps the new paths when the plan is no worse, else puts the
     /// old ones back. Returns whether it kept them.
     fn replan(&mut self, members: &[usize], workspace: &mut Workspace) -> bool {
-        let old_paths: Vec<Vec<CellIndex>> =
-            members.iter().map(|&a| self.paths[a].clone()).collect();
         let old_solved: Vec<bool> = members.iter().map(|&a| self.solved[a]).collect();
-        let old_cost: u64 = members.iter().map(|&a| self.cost(a)).sum();
-        let old_count = old_solved.iter().filter(|s| **s).count();
         // Robots without a path first, each still on its start (reserved) until its turn, so
         // that one that finds no path again can stay there with nobody planned through it.
         let (mut order, mut rest): (Vec<usize>, Vec<usize>) =
             (0..members.len()).partition(|&k| !old_solved[k]);
         self.rng.shuffle(&mut order);
         self.rng.shuffle(&mut rest);
-        let unsolved_first = order.len();
+        let unsolved = order.len();
         order.extend(rest);
-        for &k in &order[unsolved_first..] {
-            self.take_out(members[k]);
+        let mut retries = if unsolved > 0 { REPAIR_RETRIES } else { 0 };
+        loop {
+            match self.replan_in_order(members, &order, workspace) {
+                Attempt::Kept => return true,
+                Attempt::Rejected => return false,
+                // A robot that had a path found none once the robots before it had theirs:
+                // it goes first in the next try (as a repair round of prioritized planning
+                // moves a crossed robot up).
+                Attempt::Failed(i) if retries > 0 => {
+                    retries -= 1;
+                    let k = order.remove(i);
+                    order.insert(0, k);
+                }
+                Attempt::Failed(_) => return false,
+            }
+        }
+    }
+
+    /// [`Lns::replan`] in one order of the members (indices into `members`).
+    fn replan_in_order(
+        &mut self,
+        members: &[usize],
+        order: &[usize],
+        workspace: &mut Workspace,
+    ) -> Attempt {
+        let old_paths: Vec<Vec<CellIndex>> =
+            members.iter().map(|&a| self.paths[a].clone()).collect();
+        let old_solved: Vec<bool> = members.iter().map(|&a| self.solved[a]).collect();
+        let old_cost: u64 = members.iter().map(|&a| self.cost(a)).sum();
+        let old_count = old_solved.iter().filter(|s| **s).count();
+        for &k in order {
+            if old_solved[k] {
+                self.take_out(members[k]);
+            }
         }
         // Without a robot to solve, the new paths together may cost what the old ones did:
         // each search gets what is left of that once the robots after it have their
         // distances, and stops short when it cannot do it.
-        let bounded = unsolved_first == 0;
+        let bounded = old_count == members.len();
         let mut rest_lb: u64 = order
             .iter()
             .map(|&k| self.lower_bound[members[k]] as u64)
@@ -190,7 +240,7 @@ impl<'a> Lns<'a> {
         let mut new_cost = 0u64;
         let mut planned = 0;
         let mut failed = false;
-        for &k in &order {
+        for &k in order {
             let robot = members[k];
             rest_lb -= self.lower_bound[robot] as u64;
             if !old_solved[k] {
@@ -236,7 +286,7 @@ impl<'a> Lns<'a> {
         if kept {
             self.soc = self.soc - old_cost + new_cost;
             self.solved_count = self.solved_count - old_count + new_count;
-            return true;
+            return Attempt::Kept;
         }
         // Undo: first every robot planned so far gives its new path back (the one that failed
         // reserved nothing), then every robot taken out gets its old path back. In this order
@@ -255,6 +305,10 @@ impl<'a> Lns<'a> {
                 self.put_in(robot);
             }
         }
-        false
+        if failed {
+            Attempt::Failed(planned - 1)
+        } else {
+            Attempt::Rejected
+        }
     }
 }
