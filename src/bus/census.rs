@@ -50,14 +50,10 @@ pub fn process_alive(pid: u32) -> bool {
     process_state(pid).is_some_and(|state| state != 'Z' && state != 'X')
 }
 
-/// Whether process `pid` is runnable: running, or ready and waiting for a CPU (state `R`).
-/// A silent process in that state is starved of CPU, not paused (`T`) nor hung asleep.
-pub fn process_runnable(pid: u32) -> bool {
-    process_state(pid) == Some('R')
-}
-
-/// The state letter of process `pid` in /proc (`R`, `S`, `D`, `T`, `Z`, ...).
-fn process_state(pid: u32) -> Option<char> {
+/// The state letter of process `pid` in /proc (`R` running or waiting for a CPU, `S`
+/// asleep, `D` in the kernel, `T` stopped, `Z` dead, ...); `None` when there is no such
+/// process.
+pub fn process_state(pid: u32) -> Option<char> {
     if pid == 0 {
         return None;
     }

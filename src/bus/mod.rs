@@ -36,11 +36,11 @@ pub use iceoryx2::config::Config;
 pub use iceoryx2::service::ipc::Service as Ipc;
 pub use iceoryx2::service::local::Service as Local;
 
-pub use census::{process_alive, process_runnable, NodeCensus};
+pub use census::{process_alive, process_state, NodeCensus};
 pub use event_loop::{run_loop, run_until_error, Flow, LoopEnd, Wake};
 pub use namespace::{RunNamespace, DEFAULT_RUN_BASE};
 pub use ports::{Bell, Doorbell, Inlet, Outlet, Reader};
-pub use schedule::{Loaned, SchedulePublisher};
+pub use schedule::{Loaned, SamplePages, SchedulePublisher};
 
 /// The process id of the process that created the port with id `origin` (a sample's origin,
 /// see [`Reader::drain`]): what the transport says of a message's sender. iceoryx2's port ids

@@ -107,3 +107,49 @@ impl<S: iceoryx2::service::Service> Debug for SchedulePublisher<S> {
         f.write_str("SchedulePublisher")
     }
 }
+
+/// The whole pages of a sample a process has read, for [`SamplePages::forget`]: a robot's
+/// search touches megabytes of the schedule's table on a large map (64 bytes a cell: 4.2 MB
+/// on den520d), and the pages it touched counted in its resident memory for the rest of the
+/// run, although every robot shares them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SamplePages {
+    first: usize,
+    len: usize,
+}
+
+impl SamplePages {
+    /// The whole pages that `sample` (borrowed from a subscriber) lies on; `None` if it
+    /// covers no whole page.
+    pub fn of<T>(sample: &[T]) -> Option<Self> {
+        let page = rustix::param::page_size();
+        let start = sample.as_ptr() as usize;
+        let end = start + std::mem::size_of_val(sample);
+        let first = start.div_ceil(page) * page;
+        let last = end / page * page;
+        (last > first).then_some(Self {
+            first,
+            len: last - first,
+        })
+    }
+
+    /// Drops this process's page-table entries for the pages: the bytes stay in shared
+    /// memory, and a later read faults them back in.
+    ///
+    /// # Safety
+    ///
+    /// The subscriber the sample came from must not have been called since (it unmaps the
+    /// segment of a publisher that left, and another mapping could then take the addresses,
+    /// whose pages this would discard); nothing may point into the pages.
+    pub unsafe fn forget(self) {
+        // SAFETY: by the caller's word the range is still the publisher's data segment,
+        // mapped from shared memory, where MADV_DONTNEED only unmaps this process's pages.
+        let _ = unsafe {
+            rustix::mm::madvise(
+                self.first as *mut std::ffi::c_void,
+                self.len,
+                rustix::mm::Advice::LinuxDontNeed,
+            )
+        };
+    }
+}

@@ -22,14 +22,13 @@ pub enum ProcessCheck {
     Idle,
 }
 
-/// Looks at process `pid` in /proc.
+/// Looks at process `pid` in /proc (one read of its state: the simulator looks at every
+/// robot's process ten times a second).
 pub fn check_process(pid: u32) -> ProcessCheck {
-    if !process_alive(pid) {
-        ProcessCheck::Gone
-    } else if crate::bus::process_runnable(pid) {
-        ProcessCheck::Runnable
-    } else {
-        ProcessCheck::Idle
+    match crate::bus::process_state(pid) {
+        None | Some('Z' | 'X') => ProcessCheck::Gone,
+        Some('R') => ProcessCheck::Runnable,
+        Some(_) => ProcessCheck::Idle,
     }
 }
 

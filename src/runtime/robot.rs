@@ -116,6 +116,8 @@ struct RobotProcess<'b> {
     id: usize,
     world_in: &'b Inlet<Ipc, [RobotState], WorldHeader>,
     schedule_in: Reader<Ipc, [ScheduleBlock], ScheduleHeader>,
+    /// The pages of the schedule sample read on this pass, to forget at its end.
+    read_pages: Option<crate::bus::SamplePages>,
     paths_out: Outlet<Ipc, [WireCell], PathHeader>,
     reports_out: Outlet<Ipc, RobotReport, ()>,
     sim: SimWatch,
@@ -156,6 +158,7 @@ impl<'b> RobotProcess<'b> {
         Ok(Self {
             world_in,
             schedule_in: bus.schedule_reader()?,
+            read_pages: None,
             paths_out: bus.path_outlet()?,
             reports_out: bus.report_outlet()?,
             scenario,
@@ -218,6 +221,11 @@ impl<'b> RobotProcess<'b> {
         }
         self.check_ownership()?;
         self.send_report(wheels)?;
+        if let Some(pages) = self.read_pages.take() {
+            // SAFETY: the schedule's subscriber has not been called since the sample was
+            // read (only the path and report publishers were), and the agent keeps copies.
+            unsafe { pages.forget() };
+        }
         if self.run_over {
             return Ok(Flow::Stop);
         }
@@ -297,6 +305,7 @@ impl<'b> RobotProcess<'b> {
             pass_started,
             world_done,
             schedule_seen,
+            read_pages,
             ..
         } = self;
         let drain_started = Instant::now();
@@ -319,6 +328,9 @@ impl<'b> RobotProcess<'b> {
             };
             let started = Instant::now();
             let actions = agent.on_schedule(&view);
+            // What the agent needs of the sample it has copied out: the table's pages its
+            // search touched need not stay resident (they go once the turn's answer is out).
+            *read_pages = crate::bus::SamplePages::of(blocks);
             if let Some(p) = actions.publish {
                 tracing::debug!(
                     target: "fleet::chain",
