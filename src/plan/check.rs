@@ -253,6 +253,25 @@ pub fn check_solution(
     violations
 }
 
+/// Asserts that the checker finds nothing wrong with `solution` for `tasks` on `grid` (the
+/// planner's unit tests check their plans with it, never with the planner that made them).
+#[cfg(test)]
+pub(crate) fn assert_valid(grid: &Grid, tasks: &[Task], solution: &super::Solution) {
+    let paths: Vec<Vec<Cell>> = solution
+        .paths
+        .iter()
+        .map(|p| p.iter().map(|&c| grid.cell(c)).collect())
+        .collect();
+    let violations = check_solution(
+        grid,
+        tasks,
+        &paths,
+        &solution.solved,
+        Separation::VertexEdge,
+    );
+    assert!(violations.is_empty(), "{violations:?}");
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

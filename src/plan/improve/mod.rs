@@ -108,6 +108,32 @@ mod tests {
     use crate::plan::{check_solution, plan_in_order, PlanSettings, Solution};
 
     use crate::map::test_task as task;
+    use crate::plan::check::assert_valid;
+
+    /// `first` after one iteration of the improvement with `seed` (neighbourhoods of two).
+    fn improve_once(
+        instance: &Instance<'_>,
+        first: &Solution,
+        seed: u64,
+        workspace: &mut Workspace,
+    ) -> Solution {
+        let mut solution = first.clone();
+        let settings = ImproveSettings {
+            seed,
+            iterations: Some(1),
+            neighbourhood: 2,
+        };
+        improve(
+            instance,
+            Separation::VertexEdge,
+            &mut solution,
+            &settings,
+            workspace,
+            &mut || true,
+            &mut |_, _| {},
+        );
+        solution
+    }
 
     #[test]
     fn improved_paths_keep_clear_of_scripted_obstacles_and_frozen_cells() {
@@ -198,21 +224,7 @@ mod tests {
             .into_solution(&instance);
         assert_eq!(first.unsolved(), [1]);
         for seed in 0..16 {
-            let mut solution = first.clone();
-            let settings = ImproveSettings {
-                seed,
-                iterations: Some(1),
-                neighbourhood: 2,
-            };
-            improve(
-                &instance,
-                Separation::VertexEdge,
-                &mut solution,
-                &settings,
-                &mut workspace,
-                &mut || true,
-                &mut |_, _| {},
-            );
+            let solution = improve_once(&instance, &first, seed, &mut workspace);
             assert_eq!(solution.solved_count(), tasks.len(), "seed {seed}");
         }
     }
@@ -235,35 +247,9 @@ mod tests {
         };
         let mut workspace = Workspace::new();
         for seed in 0..8 {
-            let mut solution = first.clone();
-            let settings = ImproveSettings {
-                seed,
-                iterations: Some(1),
-                neighbourhood: 2,
-            };
-            improve(
-                &instance,
-                Separation::VertexEdge,
-                &mut solution,
-                &settings,
-                &mut workspace,
-                &mut || true,
-                &mut |_, _| {},
-            );
+            let solution = improve_once(&instance, &first, seed, &mut workspace);
             assert_eq!(solution.solved_count(), 2, "seed {seed}");
-            let paths: Vec<Vec<Cell>> = solution
-                .paths
-                .iter()
-                .map(|p| p.iter().map(|&c| grid.cell(c)).collect())
-                .collect();
-            let violations = check_solution(
-                &grid,
-                &tasks,
-                &paths,
-                &solution.solved,
-                Separation::VertexEdge,
-            );
-            assert!(violations.is_empty(), "{violations:?}");
+            assert_valid(&grid, &tasks, &solution);
         }
     }
 }

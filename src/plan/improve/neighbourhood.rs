@@ -362,6 +362,27 @@ mod tests {
     use super::*;
     use crate::map::{test_grid, Cell};
 
+    /// What a [`PlanView`] of `paths` (robots going to `goals`) is made of: the goals'
+    /// distance tables, each robot's lower bound from its start, and who stands where when.
+    fn plan_parts(
+        grid: &Grid,
+        paths: &[Vec<CellIndex>],
+        goals: &[CellIndex],
+    ) -> (Vec<Arc<DistanceTable>>, Vec<u32>, Occupancy) {
+        let distance: Vec<_> = goals
+            .iter()
+            .map(|&g| Arc::new(DistanceTable::new(grid, g)))
+            .collect();
+        let lower_bound = (0..goals.len())
+            .map(|a| distance[a].get(paths[a][0]))
+            .collect();
+        let mut occupancy = Occupancy::new(grid.len());
+        for (a, path) in paths.iter().enumerate() {
+            occupancy.add(a, path);
+        }
+        (distance, lower_bound, occupancy)
+    }
+
     #[test]
     fn a_robot_without_a_path_starts_every_delay_neighbourhood_until_it_has_one() {
         // Robot 0 has no path; robot 1 arrives two steps late; robot 2 is on time.
@@ -373,15 +394,7 @@ mod tests {
             vec![cell(5, 0), cell(5, 1)],
         ];
         let goals = [cell(5, 0), cell(1, 1), cell(5, 1)];
-        let distance: Vec<_> = goals
-            .iter()
-            .map(|&g| Arc::new(DistanceTable::new(&grid, g)))
-            .collect();
-        let lower_bound: Vec<u32> = (0..3).map(|a| distance[a].get(paths[a][0])).collect();
-        let mut occupancy = Occupancy::new(grid.len());
-        for (a, path) in paths.iter().enumerate() {
-            occupancy.add(a, path);
-        }
+        let (distance, lower_bound, occupancy) = plan_parts(&grid, &paths, &goals);
         let solved = [false, true, true];
         let view = PlanView {
             grid: &grid,
@@ -432,15 +445,7 @@ mod tests {
             vec![cell(2, 2), cell(1, 2), cell(0, 2)],
         ];
         let goals = [cell(2, 0), cell(1, 0), cell(0, 2)];
-        let distance: Vec<_> = goals
-            .iter()
-            .map(|&g| Arc::new(DistanceTable::new(&grid, g)))
-            .collect();
-        let lower_bound: Vec<u32> = (0..3).map(|a| distance[a].get(paths[a][0])).collect();
-        let mut occupancy = Occupancy::new(grid.len());
-        for (a, path) in paths.iter().enumerate() {
-            occupancy.add(a, path);
-        }
+        let (distance, lower_bound, occupancy) = plan_parts(&grid, &paths, &goals);
         let view = PlanView {
             grid: &grid,
             paths: &paths,

@@ -91,7 +91,8 @@ pub fn lacam_solution(
 mod tests {
     use super::*;
     use crate::map::{test_grid, Cell};
-    use crate::plan::{check_solution, plan, Instance, PlanSettings, Separation, Workspace};
+    use crate::plan::check::assert_valid;
+    use crate::plan::{plan, Instance, PlanSettings, Workspace};
 
     fn task(start: (u32, u32), goal: (u32, u32)) -> Task {
         Task {
@@ -124,22 +125,6 @@ mod tests {
             &mut || true,
         )
         .0
-    }
-
-    fn assert_valid(grid: &Grid, tasks: &[Task], solution: &Solution) {
-        let paths: Vec<Vec<Cell>> = solution
-            .paths
-            .iter()
-            .map(|p| p.iter().map(|&c| grid.cell(c)).collect())
-            .collect();
-        let violations = check_solution(
-            grid,
-            tasks,
-            &paths,
-            &solution.solved,
-            Separation::VertexEdge,
-        );
-        assert!(violations.is_empty(), "{violations:?}");
     }
 
     #[test]
