@@ -47,7 +47,12 @@ pub(super) fn take<S: iceoryx2::service::Service>(config: &Config) -> NodeCensus
 /// killed robot is found within that, with 1000 robots as with 10, where listing iceoryx2's
 /// nodes costs about 0.12 ms a node.
 pub fn process_alive(pid: u32) -> bool {
-    process_state(pid).is_some_and(|state| state != 'Z' && state != 'X')
+    process_state(pid).is_some_and(state_is_alive)
+}
+
+/// Whether a process in the /proc state `state` runs (it is neither a zombie nor dead).
+pub fn state_is_alive(state: char) -> bool {
+    state != 'Z' && state != 'X'
 }
 
 /// The state letter of process `pid` in /proc (`R` running or waiting for a CPU, `S`

@@ -36,7 +36,7 @@ pub use iceoryx2::config::Config;
 pub use iceoryx2::service::ipc::Service as Ipc;
 pub use iceoryx2::service::local::Service as Local;
 
-pub use census::{process_alive, process_state, NodeCensus};
+pub use census::{process_alive, process_state, state_is_alive, NodeCensus};
 pub use event_loop::{run_loop, run_until_error, Flow, LoopEnd, Wake};
 pub use namespace::{RunNamespace, DEFAULT_RUN_BASE};
 pub use ports::{Bell, Doorbell, Inlet, Outlet, Reader};

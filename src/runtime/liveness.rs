@@ -25,8 +25,8 @@ pub enum ProcessCheck {
 /// Looks at process `pid` in /proc (one read of its state: the simulator looks at every
 /// robot's process ten times a second).
 pub fn check_process(pid: u32) -> ProcessCheck {
-    match crate::bus::process_state(pid) {
-        None | Some('Z' | 'X') => ProcessCheck::Gone,
+    match crate::bus::process_state(pid).filter(|&s| crate::bus::state_is_alive(s)) {
+        None => ProcessCheck::Gone,
         Some('R') => ProcessCheck::Runnable,
         Some(_) => ProcessCheck::Idle,
     }
