@@ -217,6 +217,25 @@ impl Execution {
         cell_centre_m(c, self.cell_m)
     }
 
+    /// Moves `reached` up to the last step, up to the current one, whose cell centre the body
+    /// is near. Every step since the last one reached is looked at, not only the current
+    /// one: a late robot starts each move as soon as its carrot arrives, a quarter of a cell
+    /// ahead of its body, so its body passes the centres of its cells while the next step is
+    /// already current. Looking at the current step alone, such a robot's `reached` stayed
+    /// where its lateness began (in a 1000-robot run on den520d, 27 steps behind its body)
+    /// and held back everyone waiting on it: the run took 2,071 s of sim time for a plan of
+    /// 402 steps, and 401.6 s with this.
+    fn note_reached(&mut self, pose: Pose) {
+        let near_m = REACH_FRACTION * self.cell_m;
+        let first = self.reached as usize + 1;
+        if let Some(j) = (first..=self.follower.step())
+            .rev()
+            .find(|&j| pose.distance_m(self.centre_m(self.cells[j])) <= near_m)
+        {
+            self.reached = j as u32;
+        }
+    }
+
     /// True while the next move is due and held back only by robots it follows in the same
     /// step (who are on their cells): what others that follow it may go on.
     pub fn is_ready(&self) -> bool {
@@ -234,10 +253,7 @@ impl Execution {
         progress_of: &dyn Fn(usize) -> Progress,
         followed_goes: &dyn Fn(usize, u32) -> bool,
     ) -> Command {
-        let step = self.follower.step();
-        if pose.distance_m(self.centre_m(self.cells[step])) <= REACH_FRACTION * self.cell_m {
-            self.reached = self.reached.max(step as u32);
-        }
+        self.note_reached(pose);
         // A move made together with the robots round a cycle waits until this robot faces it
         // (the follower turns a held robot towards its next move), and so does its being
         // ready for the others: they then all set off at once at the same speed and keep
@@ -355,6 +371,35 @@ mod tests {
         assert!(!command.waiting);
         assert_eq!(exec.current_step(), 1);
         assert!(exec.is_ready());
+    }
+
+    #[test]
+    fn a_late_robot_reaches_the_cells_its_body_passes_while_its_carrot_is_ahead() {
+        // Held 3 s at its start, the robot is late: each move starts as soon as the carrot
+        // arrives, and the body passes each centre while the carrot is already in the next
+        // cell. Cell 2's centre, passed while step 2 is current, counts as reached.
+        let grid = crate::map::test_grid(&["......"]);
+        let s = crate::map::Scenario::default_scenario();
+        let mine = vec![0, 1, 2, 3, 4];
+        let deps = vec![Vec::new(); mine.len()];
+        let mut exec =
+            Execution::new(mine, deps, 0.0, &grid, 1.0, 1.0, &s.body, &s.controller).unwrap();
+        let nobody = |_: usize| Progress::default();
+        let no = |_: usize, _: u32| false;
+        let east = |x: f64| Pose::new(x, 0.5, 0.0);
+        exec.control(3.0, east(0.5), &nobody, &no);
+        exec.control(3.5, east(1.3), &nobody, &no);
+        exec.control(3.55, east(1.5), &nobody, &no);
+        assert_eq!(exec.current_step(), 2, "the carrot has moved on");
+        assert_eq!(exec.step_reached(), 1);
+        exec.control(4.0, east(2.2), &nobody, &no);
+        exec.control(4.05, east(2.45), &nobody, &no);
+        assert_eq!(exec.current_step(), 3);
+        assert_eq!(
+            exec.step_reached(),
+            2,
+            "its body is on cell 2, and it never counted"
+        );
     }
 
     #[test]

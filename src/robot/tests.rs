@@ -459,9 +459,18 @@ fn rpp_seed_separation_and_priorities_from_the_file_are_honoured() {
 /// freezes a robot's process (its body coasts to a stop by the watchdog), as a slow or
 /// stalled process would. Returns (collisions, time, the least clearance between bodies).
 fn drive(scenario: &Scenario, paused: &dyn Fn(usize, f64) -> bool) -> (usize, f64, f64) {
+    drive_for(scenario, paused, 200.0)
+}
+
+/// [`drive`] for up to `limit_s` of sim time.
+fn drive_for(
+    scenario: &Scenario,
+    paused: &dyn Fn(usize, f64) -> bool,
+    limit_s: f64,
+) -> (usize, f64, f64) {
     let mut h = Harness::new(scenario, PlanSettings::default());
     let dt = 1.0 / scenario.controller.control_hz;
-    while h.world.time_s() < 200.0 {
+    while h.world.time_s() < limit_s {
         h.pass(paused);
         if h.running && h.phases().iter().all(|p| p.is_final()) {
             break;
@@ -635,4 +644,24 @@ fn a_robot_plans_only_at_its_turn_and_only_once() {
         assert!(out.publish.is_none(), "robot {} planned out of turn", r + 1);
     }
     assert!(h.published >= 1);
+}
+
+#[test]
+fn crowded_benchmark_fleets_keep_to_their_plans_schedule() {
+    // Each robot is late behind others at times and catches up; nobody may stay late. When
+    // a late robot's reached step lagged behind its body, everyone waiting on it waited on,
+    // and the delays added up along the plan: den520d with 300 robots ended at 1,766 s of
+    // sim time for a plan of 402 steps, random-32-32-10 with 150 at 71 s for 52.
+    for (map, n) in [("random-32-32-10", 150), ("den520d", 300)] {
+        let s = benchmark_scenario(&format!("{map}.map"), &format!("{map}-random-1.scen"), n);
+        let paths = reference(&s, PlanSettings::default());
+        let makespan = paths.iter().flatten().map(Vec::len).max().unwrap() - 1;
+        let (collisions, t, _) = drive_for(&s, &|_, _| false, 3.0 * makespan as f64);
+        assert_eq!(collisions, 0, "{map}, {n} robots");
+        let late_s = t - makespan as f64 * s.step_s;
+        assert!(
+            late_s <= 2.0 * s.step_s,
+            "{map}, {n} robots: all arrived at {t:.1} s for a makespan of {makespan} steps"
+        );
+    }
 }
