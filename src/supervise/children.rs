@@ -82,6 +82,11 @@ impl Children {
         }
     }
 
+    /// How many children are still running (as last reaped).
+    pub fn running_count(&self) -> usize {
+        self.running.len()
+    }
+
     /// Waits up to `grace` for every child to exit by itself.
     pub fn wait_all(&mut self, grace: Duration) {
         let deadline = Instant::now() + grace;

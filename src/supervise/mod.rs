@@ -123,6 +123,11 @@ pub struct Timings {
     pub memory_drop_mb: f64,
     /// Spawn of the first robot to every robot done (arrived, no path, or lost).
     pub all_done_ms: f64,
+    /// From the first world sample that said the run is over (as the supervisor took it) to
+    /// the last process gone, or to the end of the grace when some were still there.
+    pub run_over_to_all_exited_ms: f64,
+    /// Processes still running when the grace after the run was over, killed.
+    pub killed_at_end: usize,
 }
 
 /// The machine's available memory (`MemAvailable` of /proc/meminfo), kB.
@@ -162,6 +167,8 @@ struct Watch {
     phases: Vec<Option<Phase>>,
     sim_time_s: f64,
     run_over: bool,
+    /// When the supervisor took the first world sample that said the run is over.
+    run_over_at: Option<Instant>,
     /// The simulator's world publisher (the first heard).
     sim: Option<u32>,
     /// When every robot had joined and the first turn was rung, as the world samples say (ns
@@ -187,6 +194,7 @@ impl Watch {
             phases: vec![None; robots],
             sim_time_s: 0.0,
             run_over: false,
+            run_over_at: None,
             sim: None,
             all_connected: None,
             planned: None,
@@ -204,7 +212,10 @@ impl Watch {
                 return;
             }
             self.sim_time_s = h.sim_time_s;
-            self.run_over |= h.run_over();
+            if h.run_over() && !self.run_over {
+                self.run_over = true;
+                self.run_over_at = Some(Instant::now());
+            }
             self.events.world(h, robots);
             for (slot, r) in self.phases.iter_mut().zip(robots) {
                 *slot = r.phase().filter(|_| r.owner != 0 || r.is_lost());
@@ -589,6 +600,10 @@ impl Supervision<'_> {
             Ending::Interrupted | Ending::TimedOut => Duration::from_secs(2),
         };
         self.children.wait_all(grace);
+        if let Some(at) = self.watch.run_over_at {
+            self.timings.run_over_to_all_exited_ms = at.elapsed().as_secs_f64() * 1e3;
+        }
+        self.timings.killed_at_end = self.children.running_count();
         // (A timed-out run's killing is worth a warning: its processes did not finish in time.)
         self.children.kill_all(self.ending == Ending::Interrupted);
         self.progress.finish();
