@@ -185,30 +185,46 @@ mod tests {
         assert_eq!(l.verdict(&lost, s(9000), s(9000), true, &alive), None);
     }
 
+    /// A child process that is killed and reaped when dropped, also when the test fails.
+    struct Spawned(std::process::Child);
+
+    impl Spawned {
+        fn new(program: &str, args: &[&str]) -> Self {
+            Self(
+                std::process::Command::new(program)
+                    .args(args)
+                    .spawn()
+                    .unwrap(),
+            )
+        }
+    }
+
+    impl Drop for Spawned {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+
     #[test]
     fn this_process_is_alive_and_a_pid_that_is_not_there_is_not() {
         assert!(process_alive(std::process::id()));
         assert_ne!(check_process(std::process::id()), ProcessCheck::Gone);
         assert_eq!(check_process(u32::MAX), ProcessCheck::Gone);
-        // A busy loop is always runnable; a sleeper is not.
-        let mut busy = std::process::Command::new("sh")
-            .args(["-c", "while :; do :; done"])
-            .spawn()
-            .unwrap();
-        let mut sleeper = std::process::Command::new("sleep")
-            .arg("30")
-            .spawn()
-            .unwrap();
-        let deadline = Instant::now() + Duration::from_secs(30);
-        while check_process(sleeper.id()) != ProcessCheck::Idle && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        assert_eq!(check_process(busy.id()), ProcessCheck::Runnable);
-        assert_eq!(check_process(sleeper.id()), ProcessCheck::Idle);
-        for child in [&mut busy, &mut sleeper] {
-            let _ = child.kill();
-            let _ = child.wait();
-        }
+        // A busy loop is runnable; a sleeper is not. Each is waited for: a process just
+        // spawned is neither yet.
+        let busy = Spawned::new("sh", &["-c", "while :; do :; done"]);
+        let sleeper = Spawned::new("sleep", &["30"]);
+        let reaches = |pid: u32, state: ProcessCheck| {
+            let deadline = Instant::now() + Duration::from_secs(30);
+            while check_process(pid) != state && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            check_process(pid) == state
+        };
+        assert!(reaches(busy.0.id(), ProcessCheck::Runnable));
+        assert!(reaches(sleeper.0.id(), ProcessCheck::Idle));
+        drop((busy, sleeper));
         assert!(!process_alive(0));
         assert!(!process_alive(u32::MAX));
     }
