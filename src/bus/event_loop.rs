@@ -40,6 +40,10 @@ impl Wake {
 pub enum Flow {
     Continue,
     Stop,
+    /// Watch the listeners without sleeping for up to this long, giving the CPU away
+    /// between looks, and sleep as usual if nothing fired by then: for a process that
+    /// expects a notification within a fraction of a millisecond.
+    Watch(Duration),
 }
 
 /// Why [`run_loop`] returned.
@@ -53,8 +57,9 @@ pub enum LoopEnd {
 
 /// Sleeps in a WaitSet on `listeners` (and on a timer every `interval`, if given) and calls
 /// `step` after every wake-up, and at least every `idle` when nothing happens. Pending events
-/// are consumed before `step` runs, so `step` must drain the inlets it cares about. Never
-/// busy-waits.
+/// are consumed before `step` runs, so `step` must drain the inlets it cares about. It
+/// busy-waits only when the step asks to ([`Flow::Watch`]), and then yields the CPU between
+/// looks.
 pub fn run_loop<S: iceoryx2::service::Service>(
     listeners: &[&Listener<S>],
     interval: Option<Duration>,
@@ -93,8 +98,22 @@ where
         ),
         _ => None,
     };
+    let mut watch_until = None;
     loop {
         let mut wake = Wake::default();
+        if let Some(until) = watch_until.take() {
+            if watch(listeners, until, &mut wake) {
+                match step(wake) {
+                    Flow::Stop => {
+                        drop(keepalive);
+                        return Ok(LoopEnd::Stopped);
+                    }
+                    Flow::Watch(d) => watch_until = Some(std::time::Instant::now() + d),
+                    Flow::Continue => {}
+                }
+                continue;
+            }
+        }
         let result = waitset
             .wait_and_process_once_with_timeout(
                 |id| {
@@ -118,10 +137,35 @@ where
         for (i, l) in listeners.iter().enumerate() {
             let _ = l.try_wait(|_| wake.mark_fired(i));
         }
-        if step(wake) == Flow::Stop {
-            drop(keepalive);
-            return Ok(LoopEnd::Stopped);
+        match step(wake) {
+            Flow::Stop => {
+                drop(keepalive);
+                return Ok(LoopEnd::Stopped);
+            }
+            Flow::Watch(d) => watch_until = Some(std::time::Instant::now() + d),
+            Flow::Continue => {}
         }
+    }
+}
+
+/// Looks at `listeners` until one fires or `until` passes, yielding the CPU between looks
+/// (a process that wants it, the simulator say, gets it at once). Returns whether one fired.
+fn watch<S: iceoryx2::service::Service>(
+    listeners: &[&Listener<S>],
+    until: std::time::Instant,
+    wake: &mut Wake,
+) -> bool {
+    loop {
+        for (i, l) in listeners.iter().enumerate() {
+            let _ = l.try_wait(|_| wake.mark_fired(i));
+        }
+        if wake.notified {
+            return true;
+        }
+        if std::time::Instant::now() >= until {
+            return false;
+        }
+        std::thread::yield_now();
     }
 }
 

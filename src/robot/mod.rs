@@ -245,6 +245,17 @@ impl Agent {
         }
     }
 
+    /// It is in the planning chain and has not planned the current stamp yet.
+    pub fn awaits_turn(&self) -> bool {
+        matches!(
+            self.state,
+            State::Planning {
+                published: false,
+                ..
+            }
+        )
+    }
+
     /// Whether the robot waits for its turn or for the plan to settle, nothing to drive: it
     /// needs no world sample but those with news.
     pub fn is_planning(&self) -> bool {

@@ -71,6 +71,21 @@ fn raise_file_limit_for(needed: u64, needs: &str) -> Result<(), RuntimeError> {
 }
 
 /// Bytes free in /dev/shm for an unprivileged process (`None` if it cannot be read).
+/// Whether a CPU is free for one more busy process now, besides the caller and one other:
+/// the processes running or waiting for a CPU (`procs_running` of /proc/stat, the caller
+/// among them) are at most one more than the CPUs. `None` when /proc does not say.
+pub fn cpu_to_spare() -> Option<bool> {
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    let running: usize = stat
+        .lines()
+        .find_map(|l| l.strip_prefix("procs_running "))?
+        .trim()
+        .parse()
+        .ok()?;
+    let cpus = std::thread::available_parallelism().ok()?.get();
+    Some(running <= cpus + 1)
+}
+
 pub fn shm_free_bytes() -> Option<u64> {
     let stat = rustix::fs::statvfs("/dev/shm").ok()?;
     Some(stat.f_bavail * stat.f_frsize)

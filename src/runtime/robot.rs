@@ -33,6 +33,10 @@ const NO_SIM_YET_NOTICE: Duration = Duration::from_secs(10);
 const OWNER_CONFLICT_PATIENCE: Duration = Duration::from_secs(3);
 /// How often the publishers connect late subscribers (and deliver them the history).
 const CONNECT_EVERY: Duration = Duration::from_millis(50);
+/// How long a robot whose turn comes next watches its doorbell without sleeping: most turns
+/// of a chain on random-32-32-10 or the warehouse (searches of 30-200 µs, and the simulator's
+/// part of the turn) end within it. Watching for 3 ms made turns on a busy machine slower.
+const ON_DECK_WATCH: Duration = Duration::from_micros(500);
 /// The longest sleep between two passes. While the clock runs every world sample wakes the
 /// robot; while it holds, its doorbell and the world's news do, and a pass a half-second
 /// sends its heartbeat and watches the simulator.
@@ -145,6 +149,8 @@ struct RobotProcess<'b> {
     pass_started: Instant,
     world_done: Instant,
     run_over: bool,
+    /// Rung as the robot whose turn comes next: it watches its doorbell until then.
+    on_deck_until: Option<Instant>,
 }
 
 impl<'b> RobotProcess<'b> {
@@ -181,6 +187,7 @@ impl<'b> RobotProcess<'b> {
             pass_started: Instant::now(),
             world_done: Instant::now(),
             run_over: false,
+            on_deck_until: None,
         })
     }
 
@@ -230,7 +237,30 @@ impl<'b> RobotProcess<'b> {
             return Ok(Flow::Stop);
         }
         self.watch_sim()?;
-        Ok(Flow::Continue)
+        Ok(self.on_deck(rung))
+    }
+
+    /// A ring that was not its turn says that its turn comes next (see the simulator's
+    /// rings): it watches its doorbell for a while instead of sleeping, so that the ring of
+    /// its turn finds it awake.
+    fn on_deck(&mut self, rung: bool) -> Flow {
+        if !self.agent.awaits_turn() {
+            self.on_deck_until = None;
+            return Flow::Continue;
+        }
+        // Only with a CPU to spare: on a busy machine the watching process takes CPU time
+        // from the robot planning and from the simulator, and turns took longer (1.1 ms a
+        // hop on random-32-32-10 beside two busy processes, against 0.8 ms sleeping).
+        if rung && super::limits::cpu_to_spare() == Some(true) {
+            self.on_deck_until = Some(Instant::now() + ON_DECK_WATCH);
+        }
+        match self.on_deck_until {
+            Some(until) if until > Instant::now() => Flow::Watch(until - Instant::now()),
+            _ => {
+                self.on_deck_until = None;
+                Flow::Continue
+            }
+        }
     }
 
     /// Drains the world: every sample from the simulator goes to the agent; while the clock

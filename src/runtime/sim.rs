@@ -423,6 +423,13 @@ impl<'b> Simulator<'b> {
         // member of the run.
         self.publish_world(stepped)?;
         self.publish_schedule()?;
+        if self.news_pending {
+            // The schedule's news (the plan is final, a rejoin) goes out in a world sample
+            // now, not at the next pass: that waited for the next tick or report, up to a
+            // tick's wall time (5 ms at --speed 10, 25 ms at --speed 2), before any robot
+            // learned that the plan is final.
+            self.publish_world(false)?;
+        }
         if self.over_since.is_some_and(|t| t.elapsed() >= LINGER) {
             return Ok(Flow::Stop);
         }
@@ -974,6 +981,7 @@ impl<'b> Simulator<'b> {
         h.schedule_epoch = self.host.stamp().epoch;
         h.schedule_final = final_now;
         h.rejoins = self.host.rejoins();
+        let rang = !self.rings.is_empty();
         for r in std::mem::take(&mut self.rings) {
             tracing::debug!(target: "fleet::chain", robot = r + 1, "ring");
             self.rung = Some((r, Instant::now()));
@@ -985,6 +993,14 @@ impl<'b> Simulator<'b> {
                         "no doorbell to ring; it finds its turn on its next pass"
                     );
                 }
+            }
+        }
+        // The robot whose turn comes next is rung too: it finds that the turn is not yet
+        // its own, and watches its doorbell without sleeping until its turn comes, so that
+        // the ring of its turn does not have to wake it (40-100 µs a turn on this machine).
+        if rang {
+            if let Some(bell) = self.host.on_deck().and_then(|d| self.bells[d].as_ref()) {
+                bell.ring()?;
             }
         }
         Ok(())

@@ -234,6 +234,15 @@ impl ScheduleHost {
         self.phase == HostPhase::Final
     }
 
+    /// The robot (0-based) whose turn comes after the current one in this round, if any.
+    pub fn on_deck(&self) -> Option<usize> {
+        let order = &self.round.order;
+        let rank = self.turn?;
+        (rank + 1..order.len())
+            .map(|r| order[r])
+            .find(|&a| !self.round.stuck[a])
+    }
+
     /// The robot (0-based) whose turn it is.
     pub fn turn_robot(&self) -> Option<usize> {
         self.turn.and_then(|r| self.round.order.get(r).copied())

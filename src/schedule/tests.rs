@@ -223,3 +223,24 @@ fn a_sample_too_small_for_the_schedule_is_refused_and_the_next_is_larger() {
     let view = ScheduleView::new(&header, &blocks, 3, s.grid.len()).unwrap();
     assert!(view.path(first).is_some());
 }
+
+#[test]
+fn the_robot_on_deck_is_the_one_whose_turn_comes_next() {
+    let s = scenario();
+    let mut h = host(&s);
+    assert_eq!(h.on_deck(), None, "no turn before the start");
+    let first = h.start().ring.unwrap();
+    let deck = h.on_deck().expect("three robots: a second comes next");
+    assert_ne!(deck, first);
+    let mut blocks = Vec::new();
+    let hd = write(&mut h, &mut blocks);
+    let cells = plan_for(&s, &blocks, &hd, first);
+    let second = h
+        .on_path(&path_of(first, h.stamp(), h.version(), cells))
+        .unwrap()
+        .ring
+        .unwrap();
+    assert_eq!(second, deck, "the robot on deck had the next turn");
+    let last = h.on_deck().expect("the third comes after the second");
+    assert!(last != first && last != second);
+}
