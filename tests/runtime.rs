@@ -147,7 +147,11 @@ fn timed_run(run: Run, config: &Path) -> (serde_json::Value, serde_json::Value, 
     assert_eq!(code, 0, "{s}");
     let text = std::fs::read_to_string(&timings)
         .unwrap_or_else(|e| panic!("no timings ({e}); log:\n{}", run.log()));
-    (s, serde_json::from_str(&text).unwrap(), run)
+    let t: serde_json::Value = serde_json::from_str(&text).unwrap();
+    // At the run's end every process leaves by itself, within the supervisor's grace.
+    assert_eq!(t["killed_at_end"], 0, "{t}\n{}", run.log());
+    assert!(t["run_over_to_all_exited_ms"].as_f64().is_some_and(|ms| ms > 0.0), "{t}");
+    (s, t, run)
 }
 
 /// DESIGN.md (bus): a robot process's ports and connections do not grow with the fleet.
