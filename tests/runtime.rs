@@ -150,7 +150,12 @@ fn timed_run(run: Run, config: &Path) -> (serde_json::Value, serde_json::Value, 
     let t: serde_json::Value = serde_json::from_str(&text).unwrap();
     // At the run's end every process leaves by itself, within the supervisor's grace.
     assert_eq!(t["killed_at_end"], 0, "{t}\n{}", run.log());
-    assert!(t["run_over_to_all_exited_ms"].as_f64().is_some_and(|ms| ms > 0.0), "{t}");
+    assert!(
+        t["run_over_to_all_exited_ms"]
+            .as_f64()
+            .is_some_and(|ms| ms > 0.0),
+        "{t}"
+    );
     (s, t, run)
 }
 
