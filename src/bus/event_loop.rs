@@ -101,41 +101,32 @@ where
     let mut watch_until = None;
     loop {
         let mut wake = Wake::default();
-        if let Some(until) = watch_until.take() {
-            if watch(listeners, until, &mut wake) {
-                match step(wake) {
-                    Flow::Stop => {
-                        drop(keepalive);
-                        return Ok(LoopEnd::Stopped);
-                    }
-                    Flow::Watch(d) => watch_until = Some(std::time::Instant::now() + d),
-                    Flow::Continue => {}
-                }
-                continue;
+        let watched = watch_until
+            .take()
+            .is_some_and(|until| watch(listeners, until, &mut wake));
+        if !watched {
+            let result = waitset
+                .wait_and_process_once_with_timeout(
+                    |id| {
+                        if tick.as_ref().is_some_and(|t| id.has_event_from(t)) {
+                            wake.ticked = true;
+                        } else if let Some(i) = guards.iter().position(|g| id.has_event_from(g)) {
+                            wake.mark_fired(i);
+                        }
+                        CallbackProgression::Continue
+                    },
+                    idle,
+                )
+                .map_err(|e| wait_error(cause(e)))?;
+            // Any signal interrupts the wait (SIGCONT after a pause too); only SIGINT and
+            // SIGTERM end the loop, which the next wait reports as a termination request.
+            if result == WaitSetRunResult::TerminationRequest {
+                return Ok(LoopEnd::Signal);
             }
-        }
-        let result = waitset
-            .wait_and_process_once_with_timeout(
-                |id| {
-                    if tick.as_ref().is_some_and(|t| id.has_event_from(t)) {
-                        wake.ticked = true;
-                    } else if let Some(i) = guards.iter().position(|g| id.has_event_from(g)) {
-                        wake.mark_fired(i);
-                    }
-                    CallbackProgression::Continue
-                },
-                idle,
-            )
-            .map_err(|e| wait_error(cause(e)))?;
-        // Any signal interrupts the wait (SIGCONT after a pause too); only SIGINT and
-        // SIGTERM end the loop, which the next wait reports as a termination request.
-        if result == WaitSetRunResult::TerminationRequest {
-            return Ok(LoopEnd::Signal);
-        }
-        // Consuming the pending events counts as their listener firing too: an event that
-        // arrived after the wait returned is taken here, and the step must know of it.
-        for (i, l) in listeners.iter().enumerate() {
-            let _ = l.try_wait(|_| wake.mark_fired(i));
+            // Consuming the pending events counts as their listener firing too: an event
+            // that arrived after the wait returned is taken here, and the step must know of
+            // it.
+            take_pending(listeners, &mut wake);
         }
         match step(wake) {
             Flow::Stop => {
@@ -148,6 +139,13 @@ where
     }
 }
 
+/// Consumes the events pending on `listeners`, marking in `wake` those that had any.
+fn take_pending<S: iceoryx2::service::Service>(listeners: &[&Listener<S>], wake: &mut Wake) {
+    for (i, l) in listeners.iter().enumerate() {
+        let _ = l.try_wait(|_| wake.mark_fired(i));
+    }
+}
+
 /// Looks at `listeners` until one fires or `until` passes, yielding the CPU between looks
 /// (a process that wants it, the simulator say, gets it at once). Returns whether one fired.
 fn watch<S: iceoryx2::service::Service>(
@@ -156,9 +154,7 @@ fn watch<S: iceoryx2::service::Service>(
     wake: &mut Wake,
 ) -> bool {
     loop {
-        for (i, l) in listeners.iter().enumerate() {
-            let _ = l.try_wait(|_| wake.mark_fired(i));
-        }
+        take_pending(listeners, wake);
         if wake.notified {
             return true;
         }

@@ -70,7 +70,6 @@ fn raise_file_limit_for(needed: u64, needs: &str) -> Result<(), RuntimeError> {
     Ok(())
 }
 
-/// Bytes free in /dev/shm for an unprivileged process (`None` if it cannot be read).
 /// Whether a CPU is free for one more busy process now, besides the caller and one other:
 /// the processes running or waiting for a CPU (`procs_running` of /proc/stat, the caller
 /// among them) are at most one more than the CPUs. `None` when /proc does not say.
@@ -82,10 +81,13 @@ pub fn cpu_to_spare() -> Option<bool> {
         .trim()
         .parse()
         .ok()?;
-    let cpus = std::thread::available_parallelism().ok()?.get();
+    // Asked once: on Linux the answer reads the cgroup's files too.
+    static CPUS: std::sync::OnceLock<Option<usize>> = std::sync::OnceLock::new();
+    let cpus = (*CPUS.get_or_init(|| std::thread::available_parallelism().ok().map(|n| n.get())))?;
     Some(running <= cpus + 1)
 }
 
+/// Bytes free in /dev/shm for an unprivileged process (`None` if it cannot be read).
 pub fn shm_free_bytes() -> Option<u64> {
     let stat = rustix::fs::statvfs("/dev/shm").ok()?;
     Some(stat.f_bavail * stat.f_frsize)

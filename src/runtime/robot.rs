@@ -251,11 +251,12 @@ impl<'b> RobotProcess<'b> {
         // Only with a CPU to spare: on a busy machine the watching process takes CPU time
         // from the robot planning and from the simulator, and turns took longer (1.1 ms a
         // hop on random-32-32-10 beside two busy processes, against 0.8 ms sleeping).
+        let now = Instant::now();
         if rung && super::limits::cpu_to_spare() == Some(true) {
-            self.on_deck_until = Some(Instant::now() + ON_DECK_WATCH);
+            self.on_deck_until = Some(now + ON_DECK_WATCH);
         }
         match self.on_deck_until {
-            Some(until) if until > Instant::now() => Flow::Watch(until - Instant::now()),
+            Some(until) if until > now => Flow::Watch(until - now),
             _ => {
                 self.on_deck_until = None;
                 Flow::Continue

@@ -236,11 +236,8 @@ impl ScheduleHost {
 
     /// The robot (0-based) whose turn comes after the current one in this round, if any.
     pub fn on_deck(&self) -> Option<usize> {
-        let order = &self.round.order;
-        let rank = self.turn?;
-        (rank + 1..order.len())
-            .map(|r| order[r])
-            .find(|&a| !self.round.stuck[a])
+        let rank = self.next_rank(self.turn? + 1)?;
+        Some(self.round.order[rank])
     }
 
     /// The robot (0-based) whose turn it is.
@@ -387,14 +384,18 @@ impl ScheduleHost {
 
     /// The turn passes to the first robot from rank `from` on that plans (stuck robots are
     /// in the base); with none left the round settles.
-    fn next_turn(&mut self, from: usize) -> Advance {
+    /// The first rank of the round's order from `from` on whose robot is not stuck.
+    fn next_rank(&self, from: usize) -> Option<usize> {
         let order = &self.round.order;
-        let next = (from..order.len()).find(|&r| !self.round.stuck[order[r]]);
-        match next {
+        (from..order.len()).find(|&r| !self.round.stuck[order[r]])
+    }
+
+    fn next_turn(&mut self, from: usize) -> Advance {
+        match self.next_rank(from) {
             Some(rank) => {
                 self.turn = Some(rank);
                 Advance {
-                    ring: Some(order[rank]),
+                    ring: Some(self.round.order[rank]),
                     ..Advance::default()
                 }
             }

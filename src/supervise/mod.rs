@@ -166,7 +166,6 @@ struct Watch {
     events: events::EventLog,
     phases: Vec<Option<Phase>>,
     sim_time_s: f64,
-    run_over: bool,
     /// When the supervisor took the first world sample that said the run is over.
     run_over_at: Option<Instant>,
     /// The simulator's world publisher (the first heard).
@@ -193,7 +192,6 @@ impl Watch {
             events,
             phases: vec![None; robots],
             sim_time_s: 0.0,
-            run_over: false,
             run_over_at: None,
             sim: None,
             all_connected: None,
@@ -212,8 +210,7 @@ impl Watch {
                 return;
             }
             self.sim_time_s = h.sim_time_s;
-            if h.run_over() && !self.run_over {
-                self.run_over = true;
+            if h.run_over() && self.run_over_at.is_none() {
                 self.run_over_at = Some(Instant::now());
             }
             self.events.world(h, robots);
@@ -480,7 +477,7 @@ impl Supervision<'_> {
             tracing::debug!(removed = census.dead.len(), "removed dead nodes' resources");
         }
         if self.children.exited("fleet-sim").is_some() {
-            if !self.watch.run_over && !self.launcher.result_file.exists() {
+            if self.watch.run_over_at.is_none() && !self.launcher.result_file.exists() {
                 self.ending = Ending::SimulatorFailed;
             }
             return Ok(Flow::Stop);
@@ -522,7 +519,7 @@ impl Supervision<'_> {
             let Some(id) = robot_id(&name) else {
                 continue;
             };
-            if status.success() || self.watch.run_over {
+            if status.success() || self.watch.run_over_at.is_some() {
                 continue;
             }
             died = true;
